@@ -20,7 +20,12 @@ _EP2 = _E2 / (1.0 - _E2)  # second eccentricity squared
 
 def gmst_rad(mjd_ut1) -> np.ndarray:
     """Greenwich mean sidereal angle [rad] (IAU-82), UT1 ~ UTC MJD in."""
-    mjd_ut1 = np.asarray(mjd_ut1, dtype=float)
+    return gmst_formula(np.asarray(mjd_ut1, dtype=float))
+
+
+def gmst_formula(mjd_ut1):
+    """The IAU-82 expression of :func:`gmst_rad` on floats or float arrays (no conversion;
+    also compiled by numba for :mod:`leonid_core.orbit_average`)."""
     tut = (mjd_ut1 - 51544.5) / 36525.0
     seconds = (
         67310.54841
@@ -53,6 +58,12 @@ def ecef_to_geodetic(x_km, y_km, z_km):
     against a converged fixed-point solution).
     """
     x_km, y_km, z_km = (np.asarray(v, dtype=float) for v in (x_km, y_km, z_km))
+    return bowring_geodetic(x_km, y_km, z_km)
+
+
+def bowring_geodetic(x_km, y_km, z_km):
+    """The formula of :func:`ecef_to_geodetic` on floats or float arrays (no conversion;
+    also compiled by numba for :mod:`leonid_core.orbit_average`)."""
     p = np.hypot(x_km, y_km)
     lon = np.arctan2(y_km, x_km)
     beta = np.arctan2(z_km * R_EARTH_KM, p * _B_KM)  # parametric latitude guess

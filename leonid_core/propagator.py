@@ -39,19 +39,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
-from .atmosphere import density_kg_m3
-from .constants import (
-    DEORBIT_ALTITUDE_KM,
-    J2,
-    J3,
-    MU_EARTH_KM3_S2,
-    OMEGA_EARTH_RAD_S,
-    R_EARTH_KM,
-    SECONDS_PER_DAY,
+from .atmosphere import density_kg_m3, ensure_native_switches, native_nrlmsise00
+from .constants import DEORBIT_ALTITUDE_KM, OMEGA_EARTH_RAD_S, R_EARTH_KM, SECONDS_PER_DAY
+from .orbit_average import (
+    averaged_rates,
+    gauss_legendre_eccentric_anomaly,
+    j2_secular_rates_nb,
+    quadrature_points,
+    rates_nrlmsise00,
+    rk4_rest_nrlmsise00,
 )
-from .geodesy import inertial_xyz_to_geodetic
 from .spaceweather_source import SpaceWeatherCoverageError, SpaceWeatherSource
 
 STATUS_DEORBITED = "deorbited"
@@ -139,141 +139,108 @@ class PropagationResult:
     epoch_mjd: float = float("nan")
 
 
-def gauss_legendre_eccentric_anomaly(n: int):
-    """Nodes E_k in (0, 2 pi) and weights w_k with sum(w_k) = 1 for (1/2pi) integral dE."""
-    x, w = np.polynomial.legendre.leggauss(n)
-    return np.pi * (x + 1.0), 0.5 * w
-
-
-def osculating_radius_offset_km(a_km, e, r_km, cos_i, sin_i, cos_u, sin_u):
-    """First-order J2 short-period radius r_osc - r_mean [km] at radius r_km, argument of latitude u.
-
-    The SGP4/Brouwer short-period term (Hoots & Roehrich 1980, SGP4's ``mrt``):
-    ``dr = -3/4 J2 (R/p)^2 sqrt(1-e^2) (3 cos^2 i - 1) r + 1/4 J2 (R^2/p) sin^2 i cos 2u``.
-    Its orbit mean is ~ +4.5 km for polar orbits: a satellite whose mean SMA (from its
-    TLE) is a flies on average that much higher, i.e. through ~5-9 % less dense air
-    at 400-500 km. Density is evaluated at this osculating radius so the propagator is
-    consistent with TLE-derived mean elements and SGP4-derived C_B.
-    """
-    p = a_km * (1.0 - e * e)
-    cos2u = cos_u * cos_u - sin_u * sin_u
-    return (-0.75 * J2 * (R_EARTH_KM / p) ** 2 * np.sqrt(1.0 - e * e) * (3.0 * cos_i**2 - 1.0) * r_km
-            + 0.25 * J2 * R_EARTH_KM**2 / p * sin_i**2 * cos2u)
-
-
-def j3_eccentricity_offset(a_km, e2, inc_rad):
-    """J3 long-period offset of e*sin(w) [-]: -1/2 (J3/J2) (R/p) sin i (SGP4's ``aycof``)."""
-    p = a_km * (1.0 - e2)
-    return -0.5 * (J3 / J2) * (R_EARTH_KM / p) * np.sin(inc_rad)
-
-
-def j2_secular_rates(a_km, e, inc_rad):
-    """Secular J2 rates (dRAAN/dt, dw/dt) [rad/s] for mean elements."""
-    n = np.sqrt(MU_EARTH_KM3_S2 / a_km**3)
-    p = a_km * (1.0 - e**2)
-    k = n * J2 * (R_EARTH_KM / p) ** 2
-    cos_i = np.cos(inc_rad)
-    return -1.5 * k * cos_i, 0.75 * k * (5.0 * cos_i**2 - 1.0)
-
-
 class _Rhs:
-    """Orbit-averaged mean-element rates for a batch of cases."""
+    """Orbit-averaged mean-element rates for a batch of cases (see :mod:`.orbit_average`).
+
+    With the default NRLMSISE-00 density model the rates come from the compiled kernel
+    that calls pymsis's Fortran routine once per stage for all cases and points; any
+    other density model (analytic test atmospheres) is called from Python between the
+    compiled geometry and the compiled averaging, also once per stage.
+    """
 
     def __init__(self, space_weather: SpaceWeatherSource, n_quadrature: int, density_model, omega_atm_rad_s,
                  short_period_radius: bool = True):
-        self.short_period_radius = short_period_radius
+        self.short_period_radius = bool(short_period_radius)
         self.sw = space_weather
         self.density = density_model
-        self.omega = omega_atm_rad_s
+        self.omega = float(omega_atm_rad_s)
         self.E, self.w = gauss_legendre_eccentric_anomaly(n_quadrature)
         self.cosE, self.sinE = np.cos(self.E), np.sin(self.E)
+        self.native = native_nrlmsise00() if density_model is density_kg_m3 else None
         self.n_density_calls = 0
 
     def __call__(self, t_mjd, y, cb_scaled, case):
-        """t_mjd (m,), y (6, m) state (see _state_to_elements), cb_scaled (m,) [m^2/kg]
+        """t_mjd (m,), y (6, m) state, cb_scaled (m,) [m^2/kg]
         -> (dy/dt [per s], orbit-mean density [kg/m^3])."""
-        a, inc, raan = y[0], y[3], y[4]
-        cphi, sphi = np.cos(y[5]), np.sin(y[5])
-        ex = cphi * y[1] - sphi * y[2]
-        ey = sphi * y[1] + cphi * y[2]
-        e_mean = np.sqrt(ex * ex + ey * ey)  # for the J2 secular rates
-        if self.short_period_radius:
-            # the orbit a TLE-described satellite flies has the J3 long-period offset of the
-            # eccentricity vector (SGP4's aycof term); drag acts on that orbit. The offset is
-            # constant for given (a, e, i), so rates of this vector are rates of the mean one.
-            ey = ey + j3_eccentricity_offset(a, e_mean * e_mean, inc)
-        e2 = ex * ex + ey * ey
-        e = np.sqrt(e2)
-        argp = np.arctan2(ey, ex)
-        sqrt1me2 = np.sqrt(1.0 - e2)
-        n = np.sqrt(MU_EARTH_KM3_S2 / a**3)  # rad/s
-        p = a * (1.0 - e2)
-
-        # quadrature points: shape (m, nq)
-        ec = e[:, None]
-        one_m_ecosE = 1.0 - ec * self.cosE
-        r = a[:, None] * one_m_ecosE
-        cos_nu = (self.cosE - ec) / one_m_ecosE
-        sin_nu = sqrt1me2[:, None] * self.sinE / one_m_ecosE
-        u = argp[:, None] + np.arctan2(sin_nu, cos_nu)
-        cos_u, sin_u = np.cos(u), np.sin(u)
-        cos_i, sin_i = np.cos(inc), np.sin(inc)
-        cos_O, sin_O = np.cos(raan), np.sin(raan)
-
-        # inertial position for the density lookup
-        ci, si = cos_i[:, None], sin_i[:, None]
-        cO, sO = cos_O[:, None], sin_O[:, None]
-        r_pos = r
-        if self.short_period_radius:
-            r_pos = r + osculating_radius_offset_km(a[:, None], ec, r, ci, si, cos_u, sin_u)
-        rsu = r_pos * sin_u
-        rcu = r_pos * cos_u
-        lat, lon, alt = inertial_xyz_to_geodetic(
-            cO * rcu - sO * ci * rsu, sO * rcu + cO * ci * rsu, si * rsu, t_mjd[:, None]
-        )
+        t_mjd = np.ascontiguousarray(t_mjd, dtype=float)
+        y = np.ascontiguousarray(y, dtype=float)
+        cb_scaled = np.ascontiguousarray(cb_scaled, dtype=float)
+        m = t_mjd.size
         drivers = self.sw.msis_inputs(t_mjd, case)
+        self.n_density_calls += 1
+        if self.native is not None:
+            ensure_native_switches()
+            f107 = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107, float), (m,)))
+            f107a = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107a, float), (m,)))
+            ap = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.ap, float), (m, 7)))
+            dy, rho_mean, bad = rates_nrlmsise00(self.native, t_mjd, y, cb_scaled, f107, f107a, ap, self.cosE,
+                                                 self.sinE, self.w, self.omega, self.short_period_radius)
+            if bad >= 0:
+                c, k = divmod(int(bad), self.cosE.size)
+                lat, lon, alt = quadrature_points(t_mjd, y, self.cosE, self.sinE, self.short_period_radius)
+                raise ValueError(
+                    f"NRLMSISE-00 returned a non-finite density at alt={alt[c, k]:.1f} km, lat={lat[c, k]:.2f}, "
+                    f"lon={lon[c, k]:.2f}, f107={f107[c]}, f107a={f107a[c]}, ap={ap[c]} (MJD {t_mjd[c]:.5f})"
+                )
+            return dy, rho_mean
+        lat, lon, alt = quadrature_points(t_mjd, y, self.cosE, self.sinE, self.short_period_radius)
         drivers_b = type(drivers)(
             f107=np.asarray(drivers.f107)[:, None],
             f107a=np.asarray(drivers.f107a)[:, None],
             ap=np.asarray(drivers.ap)[:, None, :],
         )
         rho = self.density(t_mjd[:, None], lat, lon, alt, drivers_b)  # kg/m^3
-        self.n_density_calls += 1
+        rho = np.ascontiguousarray(np.broadcast_to(np.asarray(rho, float), lat.shape))
+        return averaged_rates(y, cb_scaled, rho, self.cosE, self.sinE, self.w, self.omega,
+                              self.short_period_radius)
 
-        # velocity relative to the co-rotating atmosphere, RSW components [km/s]
-        vp = np.sqrt(MU_EARTH_KM3_S2 / p)[:, None]
-        v_r = vp * ec * sin_nu
-        v_s = vp * (1.0 + ec * cos_nu) - self.omega * r * ci
-        v_w = self.omega * r * si * cos_u
-        v_rel = np.sqrt(v_r * v_r + v_s * v_s + v_w * v_w)
-        # drag acceleration [km/s^2]: -1/2 rho[kg/m^3] C_B[m^2/kg] |v|[m/s] v[m/s] -> /1000
-        # -1/2 rho CB |v| v: [kg/m^3][m^2/kg](1e3 |v|_km/s)(1e3 v_km/s) m/s^2 = 1e3 (...) km/s^2
-        k = -0.5e3 * rho * cb_scaled[:, None] * v_rel  # [1/s]
-        f_r, f_s, f_w = k * v_r, k * v_s, k * v_w
+    def rk4_rest(self, t_mjd, y, cb_scaled, case, dt_days, k1):
+        """Stages 2-4 of a classical RK4 step of dt_days (k1 given) -> the new (6, m) state."""
+        h = dt_days * SECONDS_PER_DAY
+        if self.native is None:
+            k2, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k1, cb_scaled, case)
+            k3, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k2, cb_scaled, case)
+            k4, _ = self(t_mjd + dt_days, y + h * k3, cb_scaled, case)
+            return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        # one driver lookup for the midpoint (stages 2 and 3) and the end (stage 4)
+        t_mjd = np.ascontiguousarray(t_mjd, dtype=float)
+        m = t_mjd.size
+        drivers = self.sw.msis_inputs(np.stack((t_mjd + 0.5 * dt_days, t_mjd + dt_days)), case)
+        self.n_density_calls += 3
+        ensure_native_switches()
+        f107 = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107, float), (2, m)))
+        f107a = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107a, float), (2, m)))
+        ap = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.ap, float), (2, m, 7)))
+        y_new, bad = rk4_rest_nrlmsise00(self.native, t_mjd, np.ascontiguousarray(y, dtype=float),
+                                         np.ascontiguousarray(cb_scaled, dtype=float), dt_days, k1,
+                                         f107, f107a, ap, self.cosE, self.sinE, self.w, self.omega,
+                                         self.short_period_radius)
+        if bad >= 0:  # recompute the failing stage through pymsis.calculate for a full message
+            self.native = None
+            try:
+                self.rk4_rest(t_mjd, y, cb_scaled, case, dt_days, k1)
+            finally:
+                self.native = native_nrlmsise00()
+            raise ValueError("NRLMSISE-00 returned a non-finite density")  # pragma: no cover
+        return y_new
 
-        # averaging weights over mean anomaly: dM = (1 - e cos E) dE
-        wq = self.w * one_m_ecosE  # (m, nq)
-        na = n * a
-        da = (2.0 / (n * sqrt1me2)) * np.sum(wq * (ec * sin_nu * f_r + (p[:, None] / r) * f_s), axis=1)
-        de = (sqrt1me2 / na) * np.sum(wq * (sin_nu * f_r + (cos_nu + self.cosE) * f_s), axis=1)
-        h_fac = 1.0 / (na * a * sqrt1me2)
-        di = h_fac * np.sum(wq * r * cos_u * f_w, axis=1)
-        draan_drag = h_fac * np.sum(wq * r * sin_u * f_w, axis=1) / np.maximum(np.abs(sin_i), 1e-9)
-        e_dw_drag = (sqrt1me2 / na) * np.sum(
-            wq * (-cos_nu * f_r + (1.0 + r / p[:, None]) * sin_nu * f_s), axis=1
-        ) - e * cos_i * draan_drag
 
-        draan_j2, dw_j2 = j2_secular_rates(a, e_mean, inc)
-        cw, sw_ = np.cos(argp), np.sin(argp)
-        # drag part of d(ex, ey)/dt, rotated back into the frame that turns with the
-        # accumulated J2 apsidal angle phi (the J2 rotation itself is carried by phi, so
-        # the integrator cannot damp or amplify the eccentricity vector).
-        dex = de * cw - e_dw_drag * sw_
-        dey = de * sw_ + e_dw_drag * cw
-        dy = np.stack((da, cphi * dex + sphi * dey, cphi * dey - sphi * dex, di,
-                       draan_j2 + draan_drag, dw_j2))
-        rho_mean = np.sum(wq * rho, axis=1)
-        return dy, rho_mean
+@numba.njit(cache=True)
+def _step_days(k1, y, t_mjd, max_dh_km, max_angle_rad, min_step_days, step_cap_days, t_end_mjd, t_limit_mjd):
+    """Per-case RK step [days]: at most ``max_dh_km`` of mean SMA decay and ``max_angle_rad``
+    of J2 turning of the geometry (perigee latitude, orbit plane vs Sun), within
+    [min_step_days, step_cap_days], ending no later than t_end_mjd and t_limit_mjd."""
+    m = t_mjd.size
+    dt = np.empty(m)
+    for c in range(m):
+        dadt_km_day = abs(k1[0, c]) * SECONDS_PER_DAY
+        dt_decay = max_dh_km / max(dadt_km_day, 1e-30)
+        draan, dargp = j2_secular_rates_nb(y[0, c], np.hypot(y[1, c], y[2, c]), y[3, c])  # |(xi,eta)| = e
+        turn = max(abs(dargp), abs(draan - _SUN_RATE_RAD_S)) * SECONDS_PER_DAY
+        dt_turn = max_angle_rad / max(turn, 1e-30)
+        d = min(max(min(dt_decay, dt_turn), min_step_days), step_cap_days)
+        dt[c] = min(d, t_end_mjd - t_mjd[c], t_limit_mjd - t_mjd[c])
+    return dt
 
 
 def propagate(
@@ -371,6 +338,8 @@ def propagate(
     step_cap_days = min(max_step_days, src_step, max_days)
     cov_lo, cov_hi = getattr(space_weather, "coverage_mjd", (-np.inf, np.inf))
     t_end = epoch_mjd + max_days
+    # coverage is end-exclusive: with stop_at_coverage_end, stop just short of it (1e-6 day = 0.09 s)
+    dt_limit_mjd = cov_hi - _COVERAGE_EPS_DAYS if stop_at_coverage_end else np.inf
 
     t = np.full(n_cases, float(epoch_mjd))
     deorbit = np.full(n_cases, np.nan)
@@ -390,7 +359,6 @@ def propagate(
 
     hist_rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     n_steps = 0
-    day_s = SECONDS_PER_DAY
     while active.size:
         ta, ya, cba = t[active], y[:, active], cb_scaled[active]
         ca = None if case_idx is None else case_idx[active]
@@ -407,22 +375,8 @@ def propagate(
         k1, rho_mean = rhs(ta, ya, cba, ca)
         if record_history:
             hist_rows.append((active.copy(), ta.copy(), ya.copy(), rho_mean))
-        dadt_km_day = np.abs(k1[0]) * day_s
-        dt_decay = max_dh_km / np.maximum(dadt_km_day, 1e-30)
-        # the geometry (perigee latitude, orbit plane vs Sun) turns at the J2 rates
-        draan, dargp = j2_secular_rates(ya[0], np.hypot(ya[1], ya[2]), ya[3])  # |(xi,eta)| = e
-        turn = np.maximum(np.abs(dargp), np.abs(draan - _SUN_RATE_RAD_S)) * day_s
-        dt_turn = max_angle_rad / np.maximum(turn, 1e-30)
-        dt = np.clip(np.minimum(dt_decay, dt_turn), min_step_days, step_cap_days)
-        dt = np.minimum(dt, t_end - ta)
-        if stop_at_coverage_end:
-            # coverage is end-exclusive: stop just short of it (1e-6 day = 0.09 s)
-            dt = np.minimum(dt, cov_hi - _COVERAGE_EPS_DAYS - ta)
-        h = dt * day_s
-        k2, _ = rhs(ta + 0.5 * dt, ya + 0.5 * h * k1, cba, ca)
-        k3, _ = rhs(ta + 0.5 * dt, ya + 0.5 * h * k2, cba, ca)
-        k4, _ = rhs(ta + dt, ya + h * k3, cba, ca)
-        y_new = ya + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        dt = _step_days(k1, ya, ta, max_dh_km, max_angle_rad, min_step_days, step_cap_days, t_end, dt_limit_mjd)
+        y_new = rhs.rk4_rest(ta, ya, cba, ca, dt, k1)
         t_new = ta + dt
         n_steps += 1
 

@@ -12,14 +12,17 @@ Stages and their artefacts (one per object unless said otherwise):
                over all objects (``scores.parquet`` + ``summary.json``); key: the sorted
                propagate keys.
 
-Code versions are hashes of the source of the leonid_core modules each stage runs, so a
-change of the numerics invalidates exactly the stages it affects.
+Code versions are hashes of the source of the leonid_core modules each stage runs (the
+named ones and every leonid_core module they import, transitively), so a change of the
+numerics invalidates exactly the stages it affects.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib
+import importlib.util
 import inspect
 from functools import lru_cache
 from pathlib import Path
@@ -32,11 +35,48 @@ from tasks.artefact_tasks import stage_task
 
 
 def code_version(*modules: str) -> str:
-    """Short hash of the source of the named modules (the stage's code version)."""
+    """Short hash of the source of the named modules and of the leonid_core modules they
+    import, transitively (the stage's code version)."""
     h = hashlib.sha256()
-    for name in modules:
+    for name in leonid_core_closure(modules):
+        h.update(name.encode())
         h.update(inspect.getsource(importlib.import_module(name)).encode())
     return h.hexdigest()[:12]
+
+
+def leonid_core_closure(modules) -> list[str]:
+    """The named modules plus every ``leonid_core`` module they import (directly or not), sorted."""
+    seen: set[str] = set()
+    todo = list(modules)
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        tree = ast.parse(inspect.getsource(importlib.import_module(name)))
+        package = name.rpartition(".")[0]
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:  # relative: from .x import y / from . import x
+                    base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1]
+                                    + ([base] if base else []))
+                targets = [base] + [f"{base}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            for target in targets:
+                if target.startswith("leonid_core.") and _is_module(target):
+                    todo.append(target)
+    return sorted(seen)
+
+
+def _is_module(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ModuleNotFoundError, ValueError):  # a name imported from a module, not a module
+        return False
 
 
 INGEST_VERSION = code_version("leonid_core.tle", "leonid_core.tle_store")

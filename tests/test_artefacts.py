@@ -475,3 +475,14 @@ def test_run_summary_is_written_atomically_per_run(tmp_path):
     assert json.loads(p1.read_text()) == {"stages": {"ingest": {"computed": 1, "reused": 0}}, "excluded": []}
     assert list((tmp_path / ".tmp").iterdir()) == []
     assert store.keys("runs") == []  # run records are not artefacts
+
+
+def test_stage_code_versions_cover_imported_numerics():
+    """A stage's code version hashes every leonid_core module its named modules import, so
+    editing e.g. the compiled right-hand side invalidates the propagate artefacts."""
+    from tasks.backtest_tasks import leonid_core_closure
+
+    closure = leonid_core_closure(["leonid_core.propagator"])
+    assert {"leonid_core.orbit_average", "leonid_core.atmosphere", "leonid_core.geodesy",
+            "leonid_core.spaceweather_source"} <= set(closure)
+    assert "leonid_core.tle" not in closure

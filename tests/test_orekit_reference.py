@@ -61,12 +61,13 @@ def test_apparent_solar_time_is_a_different_model(session):
 
 def test_leonid_matches_orekit_dsst_over_30_days(session):
     """Seed case, 30 days: mean SMA decay agrees to 2 % and the J2-driven RAAN and
-    argument of perigee to 0.02 deg (both codes start from the same MEAN elements)."""
+    argument of perigee to 0.02 deg (both codes start from the same MEAN elements and,
+    like-for-like, both sample density on the mean orbit: short_period_radius=False)."""
     case = replace(od.SeedCase(), duration_days=30.0)
     res_ok = od.run_dsst(session, case, od.DEFAULT_ROWS[0], record_daily=True)
     el = MeanElements.from_perigee_apogee(case.perigee_km, case.apogee_km, case.inc_deg, 0.0, 0.0)
     ours = propagate(el, case.epoch_mjd, case.cb_m2_per_kg, ConstantSpaceWeather(180.0, 4.0),
-                     max_days=case.duration_days)
+                     max_days=case.duration_days, short_period_radius=False)
     decay_ok = case.a_km - res_ok.final_mean_a_km
     decay_ours = case.a_km - float(ours.final_a_km[0])
     assert decay_ok > 1.0  # drag is really acting (about 4 km in 30 days)
