@@ -21,12 +21,15 @@ Forces
 * Density: NRLMSISE-00 (pymsis) at the geodetic position of every quadrature point at
   the stage time, with the space weather at that time, so day/night, latitude and
   seasonal structure enter. All cases and all quadrature points of one Runge-Kutta
-  stage go to pymsis in ONE call.
+  stage go to NRLMSISE-00 in ONE call: pymsis's compiled routine called from the
+  compiled right-hand side (:mod:`leonid_core.orbit_average`, bit-identical to
+  ``pymsis.calculate``), or ``density_model`` called from Python for other models.
 
 Integration
 -----------
 Classical 4th-order Runge-Kutta, per-case step ``dt = max_dh_km / |da/dt|`` (the step is
-conditioned on the rate of altitude decay), bounded by ``[min_step_days, max_step_days]``
+conditioned on the rate of altitude decay), at most ``max_angle_rad`` of J2 turning of the
+geometry, bounded by ``[min_step_days, max_step_days]``
 and by the space-weather source's own time resolution (``source.max_step_days``:
 1 day for daily historical drivers). Each case stops when its mean SMA altitude
 ``a - R_E`` falls below ``threshold_km`` (the crossing time linearly interpolated inside
@@ -170,9 +173,7 @@ class _Rhs:
         self.n_density_calls += 1
         if self.native is not None:
             ensure_native_switches()
-            f107 = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107, float), (m,)))
-            f107a = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107a, float), (m,)))
-            ap = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.ap, float), (m, 7)))
+            f107, f107a, ap = _driver_arrays(drivers, (m,))
             dy, rho_mean, bad = rates_nrlmsise00(self.native, t_mjd, y, cb_scaled, f107, f107a, ap, self.cosE,
                                                  self.sinE, self.w, self.omega, self.short_period_radius)
             if bad >= 0:
@@ -208,9 +209,7 @@ class _Rhs:
         drivers = self.sw.msis_inputs(np.stack((t_mjd + 0.5 * dt_days, t_mjd + dt_days)), case)
         self.n_density_calls += 3
         ensure_native_switches()
-        f107 = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107, float), (2, m)))
-        f107a = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.f107a, float), (2, m)))
-        ap = np.ascontiguousarray(np.broadcast_to(np.asarray(drivers.ap, float), (2, m, 7)))
+        f107, f107a, ap = _driver_arrays(drivers, (2, m))
         y_new, bad = rk4_rest_nrlmsise00(self.native, t_mjd, np.ascontiguousarray(y, dtype=float),
                                          np.ascontiguousarray(cb_scaled, dtype=float), dt_days, k1,
                                          f107, f107a, ap, self.cosE, self.sinE, self.w, self.omega,
@@ -223,6 +222,18 @@ class _Rhs:
                 self.native = native_nrlmsise00()
             raise ValueError("NRLMSISE-00 returned a non-finite density")  # pragma: no cover
         return y_new
+
+
+def _driver_arrays(drivers, shape):
+    """(f107, f107a, ap) of a source's MsisInputs as C-contiguous float arrays of shape
+    ``shape``, ``shape`` and ``shape + (7,)`` (broadcast only when a source returns less)."""
+    out = []
+    for v, shp in ((drivers.f107, shape), (drivers.f107a, shape), (drivers.ap, shape + (7,))):
+        v = np.asarray(v, dtype=float)
+        if v.shape != shp:
+            v = np.broadcast_to(v, shp)
+        out.append(np.ascontiguousarray(v))
+    return out
 
 
 @numba.njit(cache=True)
@@ -255,7 +266,7 @@ def propagate(
     max_days: float = 50 * 365.25,
     n_quadrature: int | None = None,
     max_dh_km: float = 2.0,
-    max_angle_rad: float = 0.6,
+    max_angle_rad: float = 1.0,
     max_step_days: float = 30.0,
     min_step_days: float = 1.0e-3,
     stop_at_coverage_end: bool = False,
@@ -289,6 +300,12 @@ def propagate(
         Gauss-Legendre points per orbit; default 16 for e < 0.02, 32 up to 0.06, else 48.
     max_dh_km : float
         Largest mean SMA decrease allowed per step (step-size control).
+    max_angle_rad : float
+        Largest J2 turning of the drag geometry per step: argument of perigee, and orbit
+        plane against the Sun (step-size control). Binds only for smooth sources (constant
+        conditions): daily drivers cap the step at 1 day first. 1.0 rad (with 2 km) keeps
+        the lifetime within 0.07 % of a converged run (0.1 rad, 0.25 km) on five test
+        orbits (``bench/step_convergence.py``).
     max_step_days, min_step_days : float
         Bounds on the step [days] (the source's ``max_step_days`` also bounds it).
     stop_at_coverage_end : bool
@@ -359,18 +376,21 @@ def propagate(
 
     hist_rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     n_steps = 0
+    # the active cases' time, state, C_B and realisation, filtered as cases end
+    ta, ya, cba = t[active], y[:, active], cb_scaled[active]
+    ca = None if case_idx is None else case_idx[active]
     while active.size:
-        ta, ya, cba = t[active], y[:, active], cb_scaled[active]
-        ca = None if case_idx is None else case_idx[active]
         # stop cases that reached the end of the space-weather coverage (opt-in)
         if stop_at_coverage_end:
             at_end = ta >= cov_hi - 2 * _COVERAGE_EPS_DAYS
-            if np.any(at_end):
+            if at_end.any():
                 idx = active[at_end]
                 status[idx] = STATUS_COVERAGE_END
                 final_t[idx] = ta[at_end]
                 final_y[:, idx] = ya[:, at_end]
-                active = active[~at_end]
+                keep = ~at_end
+                active, ta, ya, cba = active[keep], ta[keep], ya[:, keep], cba[keep]
+                ca = None if ca is None else ca[keep]
                 continue
         k1, rho_mean = rhs(ta, ya, cba, ca)
         if record_history:
@@ -380,31 +400,32 @@ def propagate(
         t_new = ta + dt
         n_steps += 1
 
-        bad = ~np.all(np.isfinite(y_new), axis=0)
-        if np.any(bad):
+        if not np.isfinite(y_new).all():
+            bad = ~np.isfinite(y_new).all(axis=0)
             raise FloatingPointError(
                 f"propagation diverged for case(s) {active[bad][:5].tolist()} at MJD {ta[bad][0]:.4f}"
             )
-        # keep e >= 0 physically: the (ex, ey) form cannot go negative; cap e < 1
         crossed = y_new[0] <= thr_a
         done_time = t_new >= t_end - 1e-9
-        if np.any(crossed):
-            frac = (ya[0, crossed] - thr_a) / (ya[0, crossed] - y_new[0, crossed])
-            tc = ta[crossed] + frac * dt[crossed]
-            idx = active[crossed]
-            deorbit[idx] = tc
-            status[idx] = STATUS_DEORBITED
-            final_t[idx] = tc
-            final_y[:, idx] = ya[:, crossed] + frac * (y_new[:, crossed] - ya[:, crossed])
-        fin = done_time & ~crossed
-        if np.any(fin):
-            idx = active[fin]
-            final_t[idx] = t_new[fin]
-            final_y[:, idx] = y_new[:, fin]
-        t[active] = t_new
-        y[:, active] = y_new
-        keep = ~(crossed | done_time)
-        active = active[keep]
+        ended = crossed | done_time
+        if ended.any():
+            if crossed.any():
+                frac = (ya[0, crossed] - thr_a) / (ya[0, crossed] - y_new[0, crossed])
+                tc = ta[crossed] + frac * dt[crossed]
+                idx = active[crossed]
+                deorbit[idx] = tc
+                status[idx] = STATUS_DEORBITED
+                final_t[idx] = tc
+                final_y[:, idx] = ya[:, crossed] + frac * (y_new[:, crossed] - ya[:, crossed])
+            fin = done_time & ~crossed
+            if fin.any():
+                idx = active[fin]
+                final_t[idx] = t_new[fin]
+                final_y[:, idx] = y_new[:, fin]
+            keep = ~ended
+            active, t_new, y_new, cba = active[keep], t_new[keep], y_new[:, keep], cba[keep]
+            ca = None if ca is None else ca[keep]
+        ta, ya = t_new, y_new
 
     history = None
     if record_history:
