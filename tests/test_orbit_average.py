@@ -143,7 +143,7 @@ def test_nonfinite_density_is_reported_with_position():
     """A density NRLMSISE-00 cannot give (here from a NaN driver) is a clear error naming the
     point and the drivers, in the first stage and in the compiled stages 2-4."""
     sw = ConstantSpaceWeather(float("nan"), 4.0)
-    rhs = _Rhs(sw, 16, density_kg_m3, OMEGA_EARTH_RAD_S)
+    rhs = _Rhs(sw, 2, density_kg_m3, OMEGA_EARTH_RAD_S)  # 2 nodes: the Fortran prints lines per NaN point
     y = np.array([[R_EARTH_KM + 400.0], [0.001], [0.0], [0.9], [0.0], [0.0]])
     with pytest.raises(ValueError, match=r"non-finite density at alt=\d+\.\d km, lat=.*f107=nan"):
         rhs(np.array([58849.0]), y, np.array([0.02]), None)
