@@ -90,7 +90,8 @@ _bowring_nb = _jit(bowring_geodetic)
 #: uses AVX and leaves the upper register halves dirty, and on this kind of CPU every SSE
 #: instruction then pays a transition penalty -- measured 500 us instead of 27 us for a
 #: 16-point NRLMSISE-00 call. Only when numba targets the host CPU and the host has AVX.
-_EMIT_VZEROUPPER = bool(_llvm.get_host_cpu_features().get("avx", False)) and not _nb_config.CPU_NAME
+_EMIT_VZEROUPPER = (bool(_llvm.get_host_cpu_features().get("avx", False))
+                    and _nb_config.CPU_NAME in (None, "", "host"))
 
 
 @intrinsic
@@ -135,8 +136,8 @@ def _node(a, e, sqrt1me2, cw, sw, cos_e, sin_e):
 
 
 @_jit
-def _fill_points(t_mjd, y, cos_e, sin_e, short_period, lat, lon, alt, row0):
-    """Geodetic lat/lon [deg], alt [km] of every (case, node) into flat arrays from row0."""
+def _fill_points(t_mjd, y, cos_e, sin_e, short_period, lat, lon, alt):
+    """Geodetic lat/lon [deg], alt [km] of every (case, node) into flat (m * nq) arrays."""
     m, nq = y.shape[1], cos_e.size
     for c in range(m):
         a, inc, raan, _, _, _, e, cw, sw = _orbit(y, c, short_period)
@@ -154,7 +155,7 @@ def _fill_points(t_mjd, y, cos_e, sin_e, short_period, lat, lon, alt, row0):
             yy = s_o * rcu + c_o * ci * rsu
             z = si * rsu
             la, lo, al = _bowring_nb(cth * x + sth * yy, cth * yy - sth * x, z)
-            j = row0 + c * nq + k
+            j = c * nq + k
             lat[j], lon[j], alt[j] = la, lo, al
 
 
@@ -164,7 +165,7 @@ def quadrature_points(t_mjd, y, cos_e, sin_e, short_period):
     of the quadrature nodes (at the osculating radius when ``short_period``)."""
     m, nq = y.shape[1], cos_e.size
     lat, lon, alt = np.empty(m * nq), np.empty(m * nq), np.empty(m * nq)
-    _fill_points(t_mjd, y, cos_e, sin_e, short_period, lat, lon, alt, 0)
+    _fill_points(t_mjd, y, cos_e, sin_e, short_period, lat, lon, alt)
     return lat.reshape(m, nq), lon.reshape(m, nq), alt.reshape(m, nq)
 
 
@@ -262,7 +263,7 @@ def rates_nrlmsise00(msiscalc, t_mjd, y, cb_scaled, f107, f107a, ap, cos_e, sin_
     m, nq = y.shape[1], cos_e.size
     npt = m * nq
     lat, lon, alt = np.empty(npt), np.empty(npt), np.empty(npt)
-    _fill_points(t_mjd, y, cos_e, sin_e, short_period, lat, lon, alt, 0)
+    _fill_points(t_mjd, y, cos_e, sin_e, short_period, lat, lon, alt)
     day = np.empty(npt, np.float32)
     sec = np.empty(npt, np.float32)
     f32 = np.empty(npt, np.float32)
