@@ -199,7 +199,7 @@ def _print_report(out: dict) -> None:
     b = lo["batch"]
     flag = "OK" if lo["batch_ratio"] <= TARGET_BATCH_RATIO else "MISSED"
     print(f"batch  : {b['n_cases']} cases median {b['median_s'] * 1e3:.1f} ms = {lo['batch_ratio']:.2f}x one case "
-          f"(target <= {TARGET_BATCH_RATIO:g}x: {flag})")
+          f"(target <= {TARGET_BATCH_RATIO:g}x: {flag}); {b['median_s'] * 1e3 / b['n_cases']:.2f} ms per case")
     ok = out.get("orekit")
     if not ok:
         return
