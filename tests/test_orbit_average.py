@@ -151,3 +151,18 @@ def test_nonfinite_density_is_reported_with_position():
     with pytest.raises(ValueError, match=r"non-finite"):
         rhs.rk4_rest(np.array([58849.0]), y, np.array([0.02]), None, np.array([1.0]), k1)
     assert rhs.native is not None  # the compiled path stays on after reporting
+
+
+def test_native_path_can_be_switched_off(monkeypatch, caplog):
+    """LEONID_NATIVE_MSIS=0: no compiled NRLMSISE-00 routine, a warning says so, and the
+    propagator gives the same result through pymsis.calculate."""
+    el = MeanElements.from_perigee_apogee(400.0, 420.0, 51.6)
+    sw = ConstantSpaceWeather(150.0, 10.0)
+    ref = propagate(el, 58849.0, 0.02, sw, max_days=30)
+    monkeypatch.setattr(atmosphere, "_native_state", {})
+    monkeypatch.setenv(atmosphere.NATIVE_ENV, "0")
+    with caplog.at_level("WARNING", logger="leonid_core.atmosphere"):
+        assert atmosphere.native_nrlmsise00() is None
+    assert "LEONID_NATIVE_MSIS=0" in caplog.text
+    off = propagate(el, 58849.0, 0.02, sw, max_days=30)
+    np.testing.assert_array_equal(off.final_a_km, ref.final_a_km)
