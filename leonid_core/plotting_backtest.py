@@ -15,14 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from .plotting_common import pyplot as _plt
+from .plotting_common import save_figure
 
 
 def _clip_hist(ax, values, cap, color, label):
@@ -43,9 +37,7 @@ def plot_score_histograms(scores, path, title: str = "", cap_days: float = 200.0
     _clip_hist(a1, scores["crps_days"], cap_days, "C0", "CRPS")
     _clip_hist(a2, scores["median_error_days"], cap_days, "C1", "median error")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return Path(path)
 
 
@@ -67,9 +59,7 @@ def plot_calibration(percentiles, path, cvm: float, title: str = "") -> Path:
     a2.set_ylabel("cumulative fraction")
     a2.legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return Path(path)
 
 
@@ -91,9 +81,7 @@ def plot_dispersion_sweep(sweep, path, title: str = "") -> Path:
     h2, l2 = a2.get_legend_handles_labels()
     a1.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper center")
     a1.set_title(f"{title} (CvM-optimal d = {d[k]:.0f} %)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return Path(path)
 
 
@@ -112,9 +100,7 @@ def plot_lookback_study(rows, path, title: str = "C_B lookback window study") ->
     a1.set_ylabel("days")
     a1.legend(fontsize=8)
     a1.set_title(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return Path(path)
 
 
@@ -144,7 +130,5 @@ def plot_example_propagation(history: dict, tle_epoch_mjd, tle_sma_alt_km, truth
     a3.semilogy(history["t_mjd"][ok, 0] - t0, history["rho_mean_kg_m3"][ok, 0], color="C4", lw=1)
     a3.set_ylabel("orbit-mean density [kg/m³]", color="C4")
     a2.set_xlabel("days since start")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return Path(path)

@@ -12,15 +12,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .cb_estimation import InstantaneousCb  # noqa: E402
-from .cb_filter import CbFilterConfig, estimate_cb, flag_pairs, running_cb  # noqa: E402
-from .timeutil import mjd_to_datetime64  # noqa: E402
+from .cb_estimation import InstantaneousCb
+from .cb_filter import CbFilterConfig, estimate_cb, flag_pairs, running_cb
+from .plotting_common import pyplot, save_figure
+from .timeutil import mjd_to_datetime64
 
 _REASON_STYLE = {
     "outlier": ("x", "tab:red"),
@@ -58,6 +55,7 @@ def plot_cb_trace(
     est = estimate_cb(inst, at_mjd, estimate_lookback_days, config)
     sets = inst.sets
     kept = sets["status"] == ""
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(11, 10), sharex=True, gridspec_kw={"height_ratios": [1.1, 1, 1.4]})
     ax = axes[0]
     ax.plot(_dates(sets.loc[kept, "epoch_mjd"]), sets.loc[kept, "sma_alt_km"], ".-", ms=2, lw=0.8,
@@ -125,9 +123,7 @@ def plot_cb_trace(
     ax.set_ylabel("C_B [m^2/kg]")
     ax.legend(loc="upper left", fontsize=7, ncol=2)
     ax.set_xlabel("UTC")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
     return path
 
 
@@ -139,6 +135,7 @@ def plot_cb_distribution(cb_bstar, cb_instantaneous, cb_filtered, path, *, title
     pos = [a[np.isfinite(a) & (a > 0)] for a in arrs]
     allv = np.concatenate([p for p in pos if p.size]) if any(p.size for p in pos) else np.array([1e-3, 1.0])
     bins = np.logspace(np.log10(allv.min() / 1.5), np.log10(allv.max() * 1.5), 30)
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
     for p, lab, col in zip(pos, ("BSTAR conversion", "instantaneous (median)", "filtered"),
                            ("tab:gray", "tab:blue", "tab:red")):
@@ -158,7 +155,5 @@ def plot_cb_distribution(cb_bstar, cb_instantaneous, cb_filtered, path, *, title
         a2.set_xscale("log")
         a2.set_title(f"BSTAR / filtered C_B: median {np.median(r):.2f}, range {r.min():.2f}-{r.max():.2f}", fontsize=9)
     a2.set_xlabel("ratio")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
     return path

@@ -16,15 +16,8 @@ import numpy as np
 
 from .forecast import issue_sigma
 from .msfc import MsfcArchive
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
+from .plotting_common import pyplot as _plt
+from .plotting_common import save_figure
 
 
 def _year(dt64) -> np.ndarray:
@@ -80,9 +73,7 @@ def plot_msfc_archive(
     x_hi = _year(issues[-1].months[-1].astype("datetime64[D]"))
     ax.set_xlim(x_lo - 1, x_hi + 0.5)
     ax.set_ylim(50, None)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 
@@ -112,7 +103,5 @@ def plot_forecast_scores(summary, path, max_lead_months: int | None = 180) -> Pa
     a2.grid(alpha=0.3)
     n_issues = int(s["n_issues"].max()) if len(s) else 0
     a1.set_title(f"MSFC solar-cycle forecast scores vs observed 13-month smoothed F10.7 (up to {n_issues} issues)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
