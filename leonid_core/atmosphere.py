@@ -19,6 +19,7 @@ import os
 
 import numpy as np
 import pymsis
+from pymsis import msis00f as _msis00f  # the f2py extension pymsis.calculate uses for version 0
 
 from .spaceweather_source import MsisInputs
 from .timeutil import mjd_to_datetime64
@@ -86,12 +87,6 @@ _NATIVE_ARGS = 10  # pymsiscalc(day, utsec, lon, lat, z, sflux, sfluxavg, ap, ou
 _native_state: dict = {}
 
 
-def _msis00_module():
-    from pymsis import msis00f  # the f2py extension pymsis.calculate uses for version 0
-
-    return msis00f
-
-
 def _options() -> list:
     return pymsis.msis.create_options(**MSIS_SWITCHES)
 
@@ -102,7 +97,7 @@ def ensure_native_switches() -> None:
     pymsis keeps the switches in the Fortran module and re-initialises them only when a
     call brings different options; one tiny :func:`density_kg_m3` call restores ours.
     """
-    if getattr(_msis00_module(), "_last_used_options", None) != _native_state.get("options"):
+    if getattr(_msis00f, "_last_used_options", None) != _native_state.get("options"):
         _probe_density()
 
 
@@ -156,10 +151,10 @@ def native_nrlmsise00():
         why = f"{NATIVE_ENV}=0"
     else:
         try:
-            lib = ctypes.CDLL(_msis00_module().__file__)
+            lib = ctypes.CDLL(_msis00f.__file__)
             addr = ctypes.cast(lib.pymsiscalc_, ctypes.c_void_p).value
             fn = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * _NATIVE_ARGS))(addr)
-        except (ImportError, OSError, AttributeError) as exc:
+        except (OSError, AttributeError) as exc:
             why = f"pymsis {pymsis.__version__} has no usable pymsiscalc symbol ({exc})"
         if fn is not None:
             ref = _probe_density()  # also sets our switches in the Fortran module

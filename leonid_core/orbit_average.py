@@ -24,6 +24,8 @@ them (numba, cached on disk next to this file).
 
 from __future__ import annotations
 
+import functools
+
 import llvmlite.binding as _llvm
 import numba
 import numpy as np
@@ -39,10 +41,14 @@ _MJD_NS_PER_DAY = 86400 * 10**9
 _MJD_UNIX_EPOCH = 40587  # MJD of 1970-01-01
 
 
+@functools.lru_cache(maxsize=16)
 def gauss_legendre_eccentric_anomaly(n: int):
-    """Nodes E_k in (0, 2 pi) and weights w_k with sum(w_k) = 1 for (1/2pi) integral dE."""
+    """Nodes E_k in (0, 2 pi) and weights w_k with sum(w_k) = 1 for (1/2pi) integral dE
+    (read-only arrays, computed once per n)."""
     x, w = np.polynomial.legendre.leggauss(n)
-    return np.pi * (x + 1.0), 0.5 * w
+    nodes, weights = np.pi * (x + 1.0), 0.5 * w
+    nodes.flags.writeable = weights.flags.writeable = False
+    return nodes, weights
 
 
 def osculating_radius_offset_km(a_km, e, r_km, cos_i, sin_i, cos_u, sin_u):

@@ -197,12 +197,8 @@ class _Rhs:
 
     def rk4_rest(self, t_mjd, y, cb_scaled, case, dt_days, k1):
         """Stages 2-4 of a classical RK4 step of dt_days (k1 given) -> the new (6, m) state."""
-        h = dt_days * SECONDS_PER_DAY
         if self.native is None:
-            k2, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k1, cb_scaled, case)
-            k3, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k2, cb_scaled, case)
-            k4, _ = self(t_mjd + dt_days, y + h * k3, cb_scaled, case)
-            return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            return self._rk4_rest_stagewise(t_mjd, y, cb_scaled, case, dt_days, k1)
         # one driver lookup for the midpoint (stages 2 and 3) and the end (stage 4)
         t_mjd = np.ascontiguousarray(t_mjd, dtype=float)
         m = t_mjd.size
@@ -214,14 +210,18 @@ class _Rhs:
                                          np.ascontiguousarray(cb_scaled, dtype=float), dt_days, k1,
                                          f107, f107a, ap, self.cosE, self.sinE, self.w, self.omega,
                                          self.short_period_radius)
-        if bad >= 0:  # recompute the failing stage through pymsis.calculate for a full message
-            self.native = None
-            try:
-                self.rk4_rest(t_mjd, y, cb_scaled, case, dt_days, k1)
-            finally:
-                self.native = native_nrlmsise00()
+        if bad >= 0:
+            # the failing stage again, one stage at a time, raises with the point and drivers
+            self._rk4_rest_stagewise(t_mjd, y, cb_scaled, case, dt_days, k1)
             raise ValueError("NRLMSISE-00 returned a non-finite density")  # pragma: no cover
         return y_new
+
+    def _rk4_rest_stagewise(self, t_mjd, y, cb_scaled, case, dt_days, k1):
+        h = dt_days * SECONDS_PER_DAY
+        k2, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k1, cb_scaled, case)
+        k3, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k2, cb_scaled, case)
+        k4, _ = self(t_mjd + dt_days, y + h * k3, cb_scaled, case)
+        return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def _driver_arrays(drivers, shape):
