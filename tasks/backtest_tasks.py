@@ -56,11 +56,8 @@ def leonid_core_closure(modules) -> list[str]:
         tree = ast.parse(inspect.getsource(importlib.import_module(name)))
         package = name.rpartition(".")[0]
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:  # relative: from .x import y / from . import x
-                    base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1]
-                                    + ([base] if base else []))
+            if isinstance(node, ast.ImportFrom):  # from .x import y / from leonid_core import x
+                base = importlib.util.resolve_name("." * node.level + (node.module or ""), package)
                 targets = [base] + [f"{base}.{a.name}" for a in node.names]
             elif isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
@@ -79,15 +76,11 @@ def _is_module(name: str) -> bool:
         return False
 
 
-INGEST_VERSION = code_version("leonid_core.tle", "leonid_core.tle_store")
-CB_VERSION = code_version("leonid_core.backtest", "leonid_core.truth", "leonid_core.cb_estimation",
-                          "leonid_core.catalog", "leonid_core.spaceweather", "leonid_core.atmosphere",
-                          "leonid_core.geodesy")
-PROPAGATE_VERSION = code_version("leonid_core.backtest", "leonid_core.cb_filter", "leonid_core.propagator",
-                                 "leonid_core.dispersion", "leonid_core.forecast", "leonid_core.msfc",
-                                 "leonid_core.solar_climatology", "leonid_core.spaceweather",
-                                 "leonid_core.atmosphere", "leonid_core.geodesy")
-SCORE_VERSION = code_version("leonid_core.backtest_report", "leonid_core.scoring")
+# each stage's entry modules; what they import is included by code_version
+INGEST_VERSION = code_version("leonid_core.tle_store")
+CB_VERSION = code_version("leonid_core.backtest")
+PROPAGATE_VERSION = code_version("leonid_core.backtest")
+SCORE_VERSION = code_version("leonid_core.backtest_report")
 
 
 # --------------------------------------------------------------------------- inputs

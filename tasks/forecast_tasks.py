@@ -10,9 +10,7 @@ from leonid_core.spaceweather_source import SpaceWeatherCoverageError
 from tasks.artefact_tasks import stage_task
 from tasks.backtest_tasks import _history, code_version
 
-FORECAST_VERSION = code_version("leonid_core.lifetime_forecast", "leonid_core.cb_filter",
-                                "leonid_core.cb_estimation", "leonid_core.propagator", "leonid_core.forecast",
-                                "leonid_core.msfc", "leonid_core.dispersion")
+FORECAST_VERSION = code_version("leonid_core.lifetime_forecast")  # and every leonid_core module it imports
 
 
 @stage_task("forecast", code_version=FORECAST_VERSION, exclude_on=(ForecastNotPossible, SpaceWeatherCoverageError))
