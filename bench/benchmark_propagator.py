@@ -59,8 +59,8 @@ def run_leonid(case: od.SeedCase, scale: np.ndarray, record_history: bool = Fals
     DSST's averaged drag does: the like-for-like comparison. The product default (True)
     adds the J2 short-period radius so density is taken where a TLE-described satellite
     flies; its effect is printed separately."""
-    from leonid_core.propagator import MeanElements, propagate
-    from leonid_core.spaceweather_source import ConstantSpaceWeather
+    from leonid_core.dynamics.propagator import MeanElements, propagate
+    from leonid_core.spaceweather.source import ConstantSpaceWeather
 
     t0 = time.perf_counter()
     el = MeanElements.from_perigee_apogee(

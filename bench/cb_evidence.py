@@ -7,7 +7,7 @@ decay_date, format, ...``) and ``histories/<norad_id>.<tle|csv>``.
 
 Per object:
 
-1. Truth: the persistent 300 km mean-SMA-altitude crossing (:func:`leonid_core.truth.find_truth`).
+1. Truth: the persistent 300 km mean-SMA-altitude crossing (:func:`leonid_core.backtest.truth.find_truth`).
 2. **Perfect-knowledge** C_B: element sets with epoch <= truth (strictly causal: the
    instantaneous C_B and the cross-tag screening are recomputed on that truncated
    history), filtered estimate over the final year ``(truth - 365 d, truth]``; plus the
@@ -17,7 +17,7 @@ Per object:
    Closure: each final-year pair propagated with its own C_B vs its observed SMA change.
 3. **Prior windows** ending at the start date ``truth - 365 d`` (history truncated there):
    7 d, 30 d, 1 yr and all data -> convergence rates per window.
-4. Accuracy check: propagate (leonid_core.propagator, observed space weather) from the
+4. Accuracy check: propagate (leonid_core.dynamics.propagator, observed space weather) from the
    element set at or before ``truth - 365 d`` with the final-year filtered C_B, and for
    comparison with the BSTAR and the instantaneous-median C_B; error = predicted - truth
    crossing [days].
@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from leonid_core.cb_filter import CbFilterConfig
+from leonid_core.drag.filtering import CbFilterConfig
 
 LEAD_DAYS = 365.0
 PRIOR_WINDOWS = {"7d": 7.0, "30d": 30.0, "1yr": 365.0, "all": None}
@@ -56,10 +56,10 @@ VARIANTS = {  # alternative final-year estimates, propagated for comparison
 
 def _init_worker(sw_file, path="sgp4"):
     global _SW, _CFG
-    from leonid_core.cb_estimation import CbPairConfig
+    from leonid_core.drag.estimation import CbPairConfig
 
     _CFG = CbPairConfig(path=path)
-    from leonid_core.spaceweather import HistoricalSpaceWeather, load_space_weather
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather, load_space_weather
 
     _SW = HistoricalSpaceWeather(load_space_weather(sw_file) if sw_file else None)
 
@@ -71,11 +71,11 @@ def _history_path(root: Path, norad_id: int, fmt: str) -> Path:
 
 def process_object(args) -> dict:
     root, row, out_dir = args
-    from leonid_core.cb_estimation import instantaneous_cb_from_frame
-    from leonid_core.cb_filter import estimate_cb
-    from leonid_core.propagator import MeanElements, propagate
-    from leonid_core.tle import parse_history_file
-    from leonid_core.truth import decay_date_to_mjd, find_truth, start_state_index
+    from leonid_core.drag.estimation import instantaneous_cb_from_frame
+    from leonid_core.drag.filtering import estimate_cb
+    from leonid_core.dynamics.propagator import MeanElements, propagate
+    from leonid_core.elements.tle import parse_history_file
+    from leonid_core.backtest.truth import decay_date_to_mjd, find_truth, start_state_index
 
     nid = int(row["norad_id"])
     rec = {"norad_id": nid, "object_name": row.get("object_name"), "object_type": row.get("object_type")}
@@ -145,7 +145,7 @@ def _closure(df: pd.DataFrame, pairs: pd.DataFrame, t_truth: float, n_max: int =
     """Consistency of the C_B definition with the propagator: propagate the first element
     set of up to ``n_max`` final-year pairs over the pair interval with that pair's own
     instantaneous C_B; ratio of propagated to observed mean-SMA change (1 = consistent)."""
-    from leonid_core.propagator import MeanElements, propagate
+    from leonid_core.dynamics.propagator import MeanElements, propagate
 
     p = pairs[(pairs["reject_reason"] == "") & (pairs["t2_mjd"] > t_truth - LEAD_DAYS)
               & (pairs["cb_m2_per_kg"] > 0) & (pairs["da_km"] < 0)]
@@ -232,7 +232,7 @@ def summarize(recs: list[dict]) -> dict:
 
 
 def make_figures(recs: list[dict], out: Path, example: int | None) -> None:
-    from leonid_core.plotting_cb import plot_cb_distribution
+    from leonid_core.plotting.cb import plot_cb_distribution
 
     ok = [r for r in recs if "error" not in r and r["final_year"]["converged"]]
     plot_cb_distribution(
@@ -290,9 +290,9 @@ def main(argv=None) -> int:
 
 
 def _example_figure(root: Path, index: pd.DataFrame, nid: int, out: Path, sw_file, path="sgp4") -> None:
-    from leonid_core.cb_estimation import instantaneous_cb_from_frame
-    from leonid_core.plotting_cb import plot_cb_trace
-    from leonid_core.tle import parse_history_file
+    from leonid_core.drag.estimation import instantaneous_cb_from_frame
+    from leonid_core.plotting.cb import plot_cb_trace
+    from leonid_core.elements.tle import parse_history_file
 
     _init_worker(sw_file, path)
     row = index[index["norad_id"] == nid].iloc[0]

@@ -11,7 +11,7 @@ Measures, on this machine:
      it charges every worker for the whole wall time), and, under CPU load, from N tasks
      that each burn ``--busy-s`` of CPU: (wall - N busy / n_workers) x n_workers / N.
 2. The compute time of one representative object task: the semianalytic propagator
-   (``leonid_core.propagator.propagate``) for 21 Monte Carlo cases (drag scale 0.8-1.2)
+   (``leonid_core.dynamics.propagator.propagate``) for 21 Monte Carlo cases (drag scale 0.8-1.2)
    of a 480 x 620 km, 51.5 deg orbit, C_B = 0.033 m^2/kg, F10.7 = 180, Ap = 4, 365 days --
    all cases batched in one call, as the propagate stage does.
 
@@ -77,8 +77,8 @@ def bench_flow(n_tasks: int, repeats: int, n_busy: int, busy_s: float) -> dict:
 def _object_case(daily_steps: bool):
     import numpy as np
 
-    from leonid_core.propagator import MeanElements
-    from leonid_core.spaceweather_source import ConstantSpaceWeather
+    from leonid_core.dynamics.propagator import MeanElements
+    from leonid_core.spaceweather.source import ConstantSpaceWeather
 
     el = MeanElements.from_perigee_apogee(480.0, 620.0, 51.5)
     sw = ConstantSpaceWeather(180.0, 4.0, max_step_days=1.0 if daily_steps else 30.0)
@@ -87,7 +87,7 @@ def _object_case(daily_steps: bool):
 
 def run_object_task(daily_steps: bool = False) -> None:
     """One representative object task: 21 batched cases over 365 days (module docstring)."""
-    from leonid_core.propagator import propagate
+    from leonid_core.dynamics.propagator import propagate
 
     el, sw, scale = _object_case(daily_steps)
     propagate(el, 58849.0, 0.033, sw, scale=scale, max_days=365.0)
@@ -117,7 +117,7 @@ def granularity_flow(n_objects: int, per_task: list[int], daily_steps: bool) -> 
 def object_compute_seconds(repeats: int, daily_steps: bool) -> float:
     """Median wall time of one representative object task in this process."""
     try:
-        import leonid_core.propagator  # noqa: F401
+        import leonid_core.dynamics.propagator  # noqa: F401
     except ImportError as exc:  # pragma: no cover - propagator not available
         raise SystemExit(f"the propagator is needed for the object-task timing: {exc}")
     times = []

@@ -24,7 +24,7 @@ the forces the Leonid propagator models, and nothing else:
   no short-periodic terms are computed.
 
 The orbit is defined in Orekit's true-of-date frame (TOD, IERS 2010) so that the RAAN
-has the same meaning as in ``leonid_core.geodesy`` (true-of-date equator/equinox,
+has the same meaning as in ``leonid_core.dynamics.geodesy`` (true-of-date equator/equinox,
 Earth rotation by Greenwich sidereal angle). NRLMSISE-00's local solar time is set to
 ``LocalSolarTimeMode.MEAN`` by default (UT + longitude/15, as the original FORTRAN and
 pymsis compute it); Orekit's own default is ``APPARENT`` (true Sun), available with
@@ -138,7 +138,7 @@ class DsstSettings:
     drag quadrature order (chosen once, at the first evaluation, as the smallest of
     12..48 nodes agreeing with 48 nodes to 6e-10); an integer forces that order.
     ``ap_switch``: NRLMSISE-00 switch 9; -1 = storm-time mode using the 7-element ap
-    array (what ``leonid_core.atmosphere`` uses), 1 = daily Ap only (Orekit's default).
+    array (what ``leonid_core.dynamics.atmosphere`` uses), 1 = daily Ap only (Orekit's default).
     The two differ slightly even for constant ap (different model terms).
     """
 

@@ -20,8 +20,8 @@ import time
 
 import numpy as np
 
-from leonid_core.propagator import MeanElements, propagate
-from leonid_core.spaceweather_source import ConstantSpaceWeather
+from leonid_core.dynamics.propagator import MeanElements, propagate
+from leonid_core.spaceweather.source import ConstantSpaceWeather
 
 EPOCH_MJD = 58849.0  # 2020-01-01
 CASES = [

@@ -4,7 +4,7 @@
   columns ``norad_id`` and ``in_discos`` (the ``*`` flag: mass and area available in
   DISCOS; 591 of them).  :func:`load_whitepaper_934`.
 * ``whitepaper_filters.json`` -- the whitepaper's eight selection filters with their
-  thresholds, consumed by :mod:`leonid_core.catalog`.  :func:`load_filter_definitions`.
+  thresholds, consumed by :mod:`leonid_core.catalog.satcat`.  :func:`load_filter_definitions`.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.artefacts import ArtefactStore, RunCounter
+from leonid_core.store.artefacts import ArtefactStore, RunCounter
 from tasks import backtest_tasks as bt
 from tasks import report_tasks as rep
 
@@ -91,7 +91,7 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
         if figures:
             import pandas as pd
 
-            from leonid_core.plotting_backtest import plot_lookback_study
+            from leonid_core.plotting.backtest import plot_lookback_study
 
             plot_lookback_study(pd.DataFrame(study), Path(out) / "lookback_study.png",
                                 title="C_B lookback window (historical scenario, CvM-optimal d)")

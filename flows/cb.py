@@ -6,7 +6,7 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.artefacts import ArtefactStore, RunCounter
+from leonid_core.store.artefacts import ArtefactStore, RunCounter
 
 
 def cb(executor, histories: str | None = None, artefacts: str | None = None, lead_days: float = 365.0,

@@ -6,7 +6,7 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.artefacts import ArtefactStore, RunCounter
+from leonid_core.store.artefacts import ArtefactStore, RunCounter
 
 
 def ingest(executor, histories: str | None = None, watch_list: str | None = None, artefacts: str | None = None,
@@ -35,8 +35,8 @@ def fetch_latest_histories(norad_ids: list[int]):
 
     import pandas as pd
 
-    from leonid_core.cache import cache_dir
-    from leonid_core.celestrak_io import fetch_gp_many
+    from leonid_core.io.cache import cache_dir
+    from leonid_core.io.celestrak import fetch_gp_many
 
     root = cache_dir("watch_histories")
     (root / "histories").mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,7 @@ backtest flow; no numerics here -- they build the items, map the cached steps, c
 
 Each ``*_stage`` function takes an executor (:class:`flows.runtime.PrefectExecutor` inside a
 flow, :class:`flows.runtime.DirectExecutor` for ``--no-prefect``), the artefact store and a
-:class:`leonid_core.artefacts.RunCounter`, and returns what the next stage needs.
+:class:`leonid_core.store.artefacts.RunCounter`, and returns what the next stage needs.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from flows.runtime import choose_batch_size
-from leonid_core.artefacts import file_fingerprint
+from leonid_core.store.artefacts import file_fingerprint
 from tasks import backtest_tasks as bt
 
 #: measured seconds of compute per object and stage on a 2-core box (used to size tasks so
@@ -35,11 +35,11 @@ def embedded_sample_dir() -> Path:
 def ingest_stage(executor, store, counter, histories: str | None, norad_ids=None) -> dict[int, dict]:
     """One ingest artefact per indexed object -> {norad_id: {"key", "decay_mjd"}}.
 
-    The index and the history files are resolved by :func:`leonid_core.tle_store.resolve_histories_dir`;
+    The index and the history files are resolved by :func:`leonid_core.io.tle_store.resolve_histories_dir`;
     every object problem it reports (missing file, unknown format, ...) is an exclusion.
     """
-    from leonid_core.tle_store import resolve_histories_dir
-    from leonid_core.truth import decay_date_to_mjd
+    from leonid_core.io.tle_store import resolve_histories_dir
+    from leonid_core.backtest.truth import decay_date_to_mjd
 
     root = (Path(histories) if histories else embedded_sample_dir()).resolve()
     entries, index, report = resolve_histories_dir(root, norad_ids=norad_ids)

@@ -34,7 +34,7 @@ from prefect import task
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import PrefectFuture, as_completed
 
-from leonid_core.artefacts import (
+from leonid_core.store.artefacts import (
     ArtefactStore,
     RunCounter,
     StepResult,

@@ -29,8 +29,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from leonid_core.artefacts import ArtefactStore, file_fingerprint
-from leonid_core.backtest import ObjectExcluded
+from leonid_core.store.artefacts import ArtefactStore, file_fingerprint
+from leonid_core.backtest.predict import ObjectExcluded
 from tasks.artefact_tasks import stage_task
 
 
@@ -77,23 +77,23 @@ def _is_module(name: str) -> bool:
 
 
 # each stage's entry modules; what they import is included by code_version
-INGEST_VERSION = code_version("leonid_core.tle_store")
-CB_VERSION = code_version("leonid_core.backtest")
-PROPAGATE_VERSION = code_version("leonid_core.backtest")
-SCORE_VERSION = code_version("leonid_core.backtest_report")
+INGEST_VERSION = code_version("leonid_core.io.tle_store")
+CB_VERSION = code_version("leonid_core.backtest.predict")
+PROPAGATE_VERSION = code_version("leonid_core.backtest.predict")
+SCORE_VERSION = code_version("leonid_core.backtest.report")
 
 
 # --------------------------------------------------------------------------- inputs
 def space_weather_file() -> Path:
     """The space-weather file with the newest observed data (cached download or packaged)."""
-    from leonid_core.spaceweather_io import latest_history_file
+    from leonid_core.io.spaceweather_files import latest_history_file
 
     return latest_history_file()
 
 
 @lru_cache(maxsize=4)
 def _history(path: str):
-    from leonid_core.spaceweather import load_space_weather
+    from leonid_core.spaceweather.history import load_space_weather
 
     return load_space_weather(path)
 
@@ -114,7 +114,7 @@ def split_sw(sw: dict) -> tuple[dict, dict]:
 @stage_task("ingest", code_version=INGEST_VERSION, exclude_on=(ObjectExcluded,))
 def ingest_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Parse one history file (params: norad_id, format, sha of the content; input: path)."""
-    from leonid_core.tle import parse_history_file
+    from leonid_core.elements.tle import parse_history_file
 
     nid = int(params["norad_id"])
     df, report = parse_history_file(params["path"], params["format"], expected_norad_id=nid)
@@ -126,8 +126,8 @@ def ingest_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
 @stage_task("cb", code_version=CB_VERSION, exclude_on=(ObjectExcluded,))
 def prepare_cb(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Truth, start state and C_B traces of one object (upstream: ingest)."""
-    from leonid_core.backtest import prepare_object, setup_to_artefact
-    from leonid_core.spaceweather import HistoricalSpaceWeather
+    from leonid_core.backtest.predict import prepare_object, setup_to_artefact
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     table = store.read_table("ingest", upstream["ingest"], "tle")
     sw = HistoricalSpaceWeather(_history(params["space_weather_file"]))
@@ -138,7 +138,7 @@ def prepare_cb(store: ArtefactStore, params: dict, upstream: dict) -> dict:
 
 
 def load_setup(store: ArtefactStore, key: str):
-    from leonid_core.backtest import setup_from_artefact
+    from leonid_core.backtest.predict import setup_from_artefact
 
     names = ("sets_to_start", "pairs_to_start", "sets_to_truth", "pairs_to_truth")
     return setup_from_artefact(store.read_json("cb", key, "setup"),
@@ -148,7 +148,7 @@ def load_setup(store: ArtefactStore, key: str):
 @stage_task("propagate", code_version=PROPAGATE_VERSION, exclude_on=(ObjectExcluded,))
 def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """All dispersed cases of one object for one scenario (upstream: cb) -> predictions."""
-    from leonid_core.backtest import predict_object
+    from leonid_core.backtest.predict import predict_object
 
     setup = load_setup(store, upstream["cb"])
     out = predict_object(setup, params["scenario"], float(params["dispersion"]), int(params["cases"]),
@@ -160,7 +160,7 @@ def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict
 @stage_task("score", code_version=SCORE_VERSION)
 def score_run(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Scores of one scenario/dispersion over all objects (upstream: propagate keys)."""
-    from leonid_core.backtest_report import score_predictions
+    from leonid_core.backtest.report import score_predictions
 
     pred = pd.concat([store.read_table("propagate", k, "predictions") for k in upstream["propagate"]],
                      ignore_index=True)

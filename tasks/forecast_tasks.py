@@ -4,19 +4,19 @@ from __future__ import annotations
 
 import pandas as pd
 
-from leonid_core.artefacts import ArtefactStore
-from leonid_core.lifetime_forecast import ForecastNotPossible
-from leonid_core.spaceweather_source import SpaceWeatherCoverageError
+from leonid_core.store.artefacts import ArtefactStore
+from leonid_core.operations.lifetime_forecast import ForecastNotPossible
+from leonid_core.spaceweather.source import SpaceWeatherCoverageError
 from tasks.artefact_tasks import stage_task
 from tasks.backtest_tasks import _history, code_version
 
-FORECAST_VERSION = code_version("leonid_core.lifetime_forecast")  # and every leonid_core module it imports
+FORECAST_VERSION = code_version("leonid_core.operations.lifetime_forecast")  # and every leonid_core module it imports
 
 
 @stage_task("forecast", code_version=FORECAST_VERSION, exclude_on=(ForecastNotPossible, SpaceWeatherCoverageError))
 def forecast_object_step(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Deorbit-date distribution of one object at ``params['at_mjd']`` (upstream: ingest)."""
-    from leonid_core.lifetime_forecast import forecast_object
+    from leonid_core.operations.lifetime_forecast import forecast_object
 
     table = store.read_table("ingest", upstream["ingest"], "tle")
     try:

@@ -1,6 +1,6 @@
 """Writing a backtest run's outputs (OUTDIR files and figures) from the score artefacts.
 
-Thin: every number comes from the score / propagate artefacts (leonid_core.backtest_report
+Thin: every number comes from the score / propagate artefacts (leonid_core.backtest.report
 computed them); this module gathers them into ``predictions.parquet``, ``scores.parquet``,
 ``summary.json`` and the figures, and renders the whitepaper's Table 2.
 """
@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from leonid_core.artefacts import ArtefactStore
-from leonid_core.atomicio import atomic_write_parquet, atomic_write_text
+from leonid_core.store.artefacts import ArtefactStore
+from leonid_core.io.atomic import atomic_write_parquet, atomic_write_text
 
 SUMMARY_FIELDS = ("scenario", "dispersion", "cases", "n_objects", "median_crps_days", "median_crps_pct",
                   "p90_crps_days", "median_error_days", "cvm")
@@ -109,7 +109,7 @@ def objects_table(store: ArtefactStore, cb_keys: dict[int, str]) -> pd.DataFrame
 
 
 def _figures(store, out: Path, scenario: str, best: dict, sweep: list[dict]) -> None:
-    from leonid_core.plotting_backtest import plot_calibration, plot_dispersion_sweep, plot_score_histograms
+    from leonid_core.plotting.backtest import plot_calibration, plot_dispersion_sweep, plot_score_histograms
 
     sc = store.read_table("score", best["score_key"], "scores")
     d = best["dispersion"]
@@ -124,8 +124,8 @@ def _figures(store, out: Path, scenario: str, best: dict, sweep: list[dict]) -> 
 def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str, dispersion: float, cases: int,
                                space_weather_file: str, out_png: Path, lookback_days: float = 30.0) -> Path:
     """Re-run one object's cases with the element history recorded and draw Figure 8."""
-    from leonid_core.backtest import predict_object
-    from leonid_core.plotting_backtest import plot_example_propagation
+    from leonid_core.backtest.predict import predict_object
+    from leonid_core.plotting.backtest import plot_example_propagation
     from leonid_core.timeutil import mjd_to_iso
     from tasks.backtest_tasks import _history, load_setup
 

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core.artefacts import (
+from leonid_core.store.artefacts import (
     ArtefactNotFoundError,
     ArtefactStore,
     CredentialInParamsError,
@@ -192,7 +192,7 @@ def test_killed_writer_leaves_only_an_ignored_temp_dir_that_is_cleaned(tmp_path)
     # a real crash: the writing process is SIGKILLed after writing one file
     script = textwrap.dedent(f"""
         import os, signal, pandas as pd
-        from leonid_core.artefacts import ArtefactStore
+        from leonid_core.store.artefacts import ArtefactStore
         store = ArtefactStore({str(tmp_path)!r})
         with store.writer("propagate", "00000000000000aa") as w:
             w.write_table("cases", pd.DataFrame({{"x": range(1000)}}))
@@ -482,7 +482,7 @@ def test_stage_code_versions_cover_imported_numerics():
     editing e.g. the compiled right-hand side invalidates the propagate artefacts."""
     from tasks.backtest_tasks import leonid_core_closure
 
-    closure = leonid_core_closure(["leonid_core.propagator"])
-    assert {"leonid_core.orbit_average", "leonid_core.atmosphere", "leonid_core.geodesy",
-            "leonid_core.spaceweather_source"} <= set(closure)
-    assert "leonid_core.tle" not in closure
+    closure = leonid_core_closure(["leonid_core.dynamics.propagator"])
+    assert {"leonid_core.dynamics.orbit_average", "leonid_core.dynamics.atmosphere", "leonid_core.dynamics.geodesy",
+            "leonid_core.spaceweather.source"} <= set(closure)
+    assert "leonid_core.elements.tle" not in closure

@@ -4,10 +4,10 @@ import numpy as np
 import pymsis
 import pytest
 
-from leonid_core import atmosphere
+from leonid_core.dynamics import atmosphere
 from leonid_core.constants import R_EARTH_KM, WGS84_FLATTENING
-from leonid_core.geodesy import ecef_to_geodetic, gmst_rad, inertial_to_geodetic
-from leonid_core.spaceweather_source import ConstantSpaceWeather, MsisInputs
+from leonid_core.dynamics.geodesy import ecef_to_geodetic, gmst_rad, inertial_to_geodetic
+from leonid_core.spaceweather.source import ConstantSpaceWeather, MsisInputs
 from leonid_core.timeutil import mjd_to_datetime64, to_mjd
 
 

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from flows.commands.backtest import embedded_sample_dir
-from leonid_core.backtest_report import score_predictions
+from leonid_core.backtest.report import score_predictions
 
 pytestmark = pytest.mark.slow
 

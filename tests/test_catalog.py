@@ -16,7 +16,8 @@ import pandas as pd
 import pytest
 
 import catalogs
-from leonid_core import catalog, tle_store
+from leonid_core.catalog import satcat as catalog
+from leonid_core.io import tle_store
 
 DATA = Path(__file__).parent / "data"
 CAT = DATA / "catalog"

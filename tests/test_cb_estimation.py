@@ -1,4 +1,4 @@
-"""Physics tests of leonid_core.cb_estimation (BSTAR conversion, instantaneous C_B).
+"""Physics tests of leonid_core.drag.estimation (BSTAR conversion, instantaneous C_B).
 
 The synthetic decay test is end to end and independent of the estimator's own density
 averaging: the "truth" is a Cowell integration (two-body + J2/J3/J4 + co-rotating drag with a
@@ -20,7 +20,7 @@ from sgp4.api import WGS72, Satrec
 from sgp4.earth_gravity import wgs72
 from sgp4.exporter import export_tle
 
-from leonid_core.cb_estimation import (
+from leonid_core.drag.estimation import (
     REASON_INTERVAL_TOO_LONG,
     REASON_PLANE_JUMP,
     SET_PLANE_SPIKE,
@@ -32,7 +32,7 @@ from leonid_core.cb_estimation import (
     instantaneous_cb_from_frame,
 )
 from leonid_core.constants import OMEGA_EARTH_RAD_S
-from leonid_core.spaceweather_source import ConstantSpaceWeather
+from leonid_core.spaceweather.source import ConstantSpaceWeather
 
 DATA = Path(__file__).parent / "data" / "cb"
 
@@ -41,7 +41,7 @@ DATA = Path(__file__).parent / "data" / "cb"
 
 
 def read_3le(path: Path):
-    """Minimal 3-line reader for test data (the project parser is leonid_core.tle)."""
+    """Minimal 3-line reader for test data (the project parser is leonid_core.elements.tle)."""
     lines = path.read_text().splitlines()
     l1 = [a for a, b in zip(lines, lines[1:]) if a.startswith("1 ") and b.startswith("2 ")]
     l2 = [b for a, b in zip(lines, lines[1:]) if a.startswith("1 ") and b.startswith("2 ")]
@@ -309,9 +309,9 @@ def test_input_errors_name_the_object(excerpt):
 
 
 def test_real_excerpt_gives_plausible_cb():
-    from leonid_core.cb_filter import estimate_cb
-    from leonid_core.spaceweather import HistoricalSpaceWeather, load_space_weather
-    from leonid_core.tle import parse_history_file
+    from leonid_core.drag.filtering import estimate_cb
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather, load_space_weather
+    from leonid_core.elements.tle import parse_history_file
 
     df, report = parse_history_file(DATA / "43155_excerpt.tle", "3le")
     assert len(df) == 100

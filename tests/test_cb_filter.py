@@ -1,4 +1,4 @@
-"""Behaviour tests of leonid_core.cb_filter on synthetic decays with known C_B.
+"""Behaviour tests of leonid_core.drag.filtering on synthetic decays with known C_B.
 
 The synthetic history is a circular orbit decaying in an exponential atmosphere,
 ``da/dt = -C_B(t) rho(a) sqrt(mu a)``, integrated finely; element sets are the true mean
@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core.cb_estimation import InstantaneousCb
-from leonid_core.cb_filter import (
+from leonid_core.drag.estimation import InstantaneousCb
+from leonid_core.drag.filtering import (
     NOT_CONVERGED_DECAY,
     NOT_CONVERGED_NO_PAIRS,
     REASON_BEFORE_STEP,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from leonid_core import dispersion as D
+from leonid_core.backtest import dispersion as D
 
 
 @pytest.mark.parametrize("method", ["random", "sobol_random", "latin_hypercube"])
@@ -70,7 +70,7 @@ def test_reproducible_and_distinct_per_object_and_scenario():
 
 def test_seed_is_stable_across_processes():
     code = (
-        "from leonid_core.dispersion import sample_cases;"
+        "from leonid_core.backtest.dispersion import sample_cases;"
         "c = sample_cases(31134, 'predictive', 20, 0.08);"
         "print(repr(c.scale.tolist())); print(repr(c.flux_k.tolist()))"
     )

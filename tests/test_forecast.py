@@ -9,10 +9,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core import forecast, forecast_scoring, msfc, plotting_forecast, solar_climatology as sc
-from leonid_core.forecast import Z95, ForecastSpaceWeather, issue_sigma
-from leonid_core.spaceweather import SpaceWeatherHistory
-from leonid_core.spaceweather_source import SpaceWeatherCoverageError, SpaceWeatherSource
+from leonid_core.spaceweather import solar_forecast as forecast
+
+from leonid_core.spaceweather import forecast_scoring
+
+from leonid_core.spaceweather import msfc
+
+from leonid_core.plotting import forecast as plotting_forecast
+
+from leonid_core.spaceweather import climatology as sc
+from leonid_core.spaceweather.solar_forecast import Z95, ForecastSpaceWeather, issue_sigma
+from leonid_core.spaceweather.history import SpaceWeatherHistory
+from leonid_core.spaceweather.source import SpaceWeatherCoverageError, SpaceWeatherSource
 from leonid_core.timeutil import datetime64_to_mjd, to_mjd
 
 DATA = Path(__file__).parent / "data" / "msfc"

@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from leonid_core import msfc, msfc_io
-from leonid_core.msfc import MsfcFormatError
+from leonid_core.spaceweather import msfc
+
+from leonid_core.io import msfc_files as msfc_io
+from leonid_core.spaceweather.msfc import MsfcFormatError
 from leonid_core.timeutil import datetime64_to_mjd, to_mjd
 
 DATA = Path(__file__).parent / "data" / "msfc"
@@ -232,7 +234,7 @@ def test_write_atomic_keeps_old_file_on_failure(tmp_path, monkeypatch):
     def boom(src, dst):
         raise OSError("disk full")
 
-    from leonid_core import atomicio
+    from leonid_core.io import atomic as atomicio
 
     monkeypatch.setattr(atomicio.os, "replace", boom)
     with pytest.raises(OSError, match="disk full"):

@@ -5,13 +5,13 @@ import numpy as np
 import pymsis
 import pytest
 
-from leonid_core import atmosphere
-from leonid_core import orbit_average as oa
-from leonid_core.atmosphere import density_kg_m3
+from leonid_core.dynamics import atmosphere
+from leonid_core.dynamics import orbit_average as oa
+from leonid_core.dynamics.atmosphere import density_kg_m3
 from leonid_core.constants import OMEGA_EARTH_RAD_S, R_EARTH_KM
-from leonid_core.geodesy import inertial_xyz_to_geodetic
-from leonid_core.propagator import MeanElements, _Rhs, propagate
-from leonid_core.spaceweather_source import ConstantSpaceWeather, MsisInputs
+from leonid_core.dynamics.geodesy import inertial_xyz_to_geodetic
+from leonid_core.dynamics.propagator import MeanElements, _Rhs, propagate
+from leonid_core.spaceweather.source import ConstantSpaceWeather, MsisInputs
 from leonid_core.timeutil import to_mjd
 
 
@@ -161,7 +161,7 @@ def test_native_path_can_be_switched_off(monkeypatch, caplog):
     ref = propagate(el, 58849.0, 0.02, sw, max_days=30)
     monkeypatch.setattr(atmosphere, "_native_state", {})
     monkeypatch.setenv(atmosphere.NATIVE_ENV, "0")
-    with caplog.at_level("WARNING", logger="leonid_core.atmosphere"):
+    with caplog.at_level("WARNING", logger="leonid_core.dynamics.atmosphere"):
         assert atmosphere.native_nrlmsise00() is None
     assert "LEONID_NATIVE_MSIS=0" in caplog.text
     off = propagate(el, 58849.0, 0.02, sw, max_days=30)

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from leonid_core.constants import J2, MU_EARTH_KM3_S2, OMEGA_EARTH_RAD_S, R_EARTH_KM
-from leonid_core.orbit_average import j2_secular_rates
-from leonid_core.propagator import MeanElements, propagate
-from leonid_core.spaceweather_source import (
+from leonid_core.dynamics.orbit_average import j2_secular_rates
+from leonid_core.dynamics.propagator import MeanElements, propagate
+from leonid_core.spaceweather.source import (
     ConstantSpaceWeather,
     SpaceWeatherCoverageError,
     check_coverage,
@@ -213,12 +213,12 @@ def test_osculating_radius_matches_sgp4_orbit_mean():
     python-sgp4's time-averaged osculating radius for the same element set (Vallado SGP4)."""
     from sgp4.api import WGS72, Satrec
 
-    from leonid_core.orbit_average import (
+    from leonid_core.dynamics.orbit_average import (
         gauss_legendre_eccentric_anomaly,
         j3_eccentricity_offset,
         osculating_radius_offset_km,
     )
-    from leonid_core.tle import parse_tle_file
+    from leonid_core.elements.tle import parse_tle_file
 
     from pathlib import Path
     data = Path(__file__).parent / "data" / "tle" / "histories"  # real element sets

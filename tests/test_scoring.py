@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from leonid_core import scoring as S
+from leonid_core.backtest import scoring as S
 
 MJD0 = 60000.0  # realistic epoch magnitude to exercise precision
 

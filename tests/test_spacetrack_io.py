@@ -23,9 +23,9 @@ import pytest
 from rush.stores.dictionary import DictionaryStore
 from spacetrack import SpaceTrackClient
 
-from leonid_core import celestrak_io as ct
-from leonid_core import spacetrack_io as st
-from leonid_core import tle
+from leonid_core.io import celestrak as ct
+from leonid_core.io import spacetrack as st
+from leonid_core.elements import tle
 
 DATA = Path(__file__).parent / "data" / "tle"
 REC = DATA / "spacetrack"
@@ -34,7 +34,7 @@ USER, PASSWORD = "operator@example.org", "s3cret-Pa55"
 
 @pytest.fixture(autouse=True)
 def _isolated_cache(tmp_path, monkeypatch):
-    """Default cache folders (leonid_core.cache) point into the test's tmp dir."""
+    """Default cache folders (leonid_core.io.cache) point into the test's tmp dir."""
     monkeypatch.setenv("LEONID_CACHE", str(tmp_path / "leonid-cache"))
 
 

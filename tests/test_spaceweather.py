@@ -14,14 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from leonid_core import spaceweather as sw
-from leonid_core import spaceweather_io as swio
-from leonid_core.spaceweather import (
+from leonid_core.spaceweather import history as sw
+from leonid_core.io import spaceweather_files as swio
+from leonid_core.spaceweather.history import (
     HistoricalSpaceWeather,
     SpaceWeatherHistory,
     load_space_weather,
 )
-from leonid_core.spaceweather_source import SpaceWeatherCoverageError, SpaceWeatherSource
+from leonid_core.spaceweather.source import SpaceWeatherCoverageError, SpaceWeatherSource
 from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso
 
 DATA = Path(__file__).parent / "data" / "spaceweather"

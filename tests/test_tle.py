@@ -15,7 +15,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core import tle, tle_store
+from leonid_core.elements import tle
+
+from leonid_core.io import tle_store
 from leonid_core.constants import R_EARTH_KM
 
 DATA = Path(__file__).parent / "data" / "tle"

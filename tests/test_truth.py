@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core import truth as T
+from leonid_core.backtest import truth as T
 
 DATA = Path(__file__).parent / "data" / "truth"
 

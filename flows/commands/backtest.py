@@ -113,7 +113,7 @@ def _run(args, params: dict) -> dict:
 
 def _merge(summaries: list[dict], out: str) -> dict:
     """One summary.json for per-scenario runs (the first scenario's numbers on top)."""
-    from leonid_core.atomicio import atomic_write_text
+    from leonid_core.io.atomic import atomic_write_text
     from tasks.report_tasks import summary_json, table2_markdown
 
     if len(summaries) == 1:

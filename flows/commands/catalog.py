@@ -29,14 +29,14 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from leonid_core.catalog import apply_satcat_filters, apply_tle_filters, load_satcat
+    from leonid_core.catalog.satcat import apply_satcat_filters, apply_tle_filters, load_satcat
 
     satcat = load_satcat(args.satcat)
     result = apply_satcat_filters(satcat, args.filters)
     tle_notes = []
     if args.histories is not None or args.store is not None:
         if args.histories is not None:
-            from leonid_core.tle_store import load_histories_dir
+            from leonid_core.io.tle_store import load_histories_dir
 
             hs = load_histories_dir(args.histories, norad_ids=result.selected)
             histories = hs.histories
@@ -46,7 +46,7 @@ def run(args) -> int:
                     f"{len(hs.report.object_problems)} object problem(s)"
                 )
         else:
-            from leonid_core.tle_store import list_objects, read_object
+            from leonid_core.io.tle_store import list_objects, read_object
 
             present = set(list_objects(args.store))
             histories = {i: read_object(args.store, i) for i in result.selected if i in present}

@@ -39,7 +39,7 @@ def register(sub) -> None:
 def _read_history(path: str, fmt: str, norad: int | None):
     from pathlib import Path
 
-    from leonid_core import tle
+    from leonid_core.elements import tle
 
     suffix = Path(path).suffix.lower()
     if fmt == "auto":
@@ -63,9 +63,9 @@ def _read_history(path: str, fmt: str, norad: int | None):
 def run(args) -> int:
     import numpy as np
 
-    from leonid_core import spaceweather
-    from leonid_core.cb_estimation import instantaneous_cb_from_frame
-    from leonid_core.cb_filter import estimate_cb
+    from leonid_core.spaceweather import history as spaceweather
+    from leonid_core.drag.estimation import instantaneous_cb_from_frame
+    from leonid_core.drag.filtering import estimate_cb
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     if str(args.lookback_days).strip().lower() == "all":
@@ -113,7 +113,7 @@ def run(args) -> int:
     if args.pairs_csv:
         inst.pairs.to_csv(args.pairs_csv, index=False)
     if args.figure:
-        from leonid_core.plotting_cb import plot_cb_trace
+        from leonid_core.plotting.cb import plot_cb_trace
 
         plot_cb_trace(inst, args.figure, space_weather=sw, at_mjd=at, estimate_lookback_days=lookback,
                       lookback_days=30.0, title=f"NORAD {out['norad_id']}: C_B up to {out['at']}")

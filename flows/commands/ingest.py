@@ -26,7 +26,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from leonid_core.tle_store import ingest_histories_dir
+    from leonid_core.io.tle_store import ingest_histories_dir
 
     report = ingest_histories_dir(args.histories, args.out, strict=args.strict)
     if args.json:

@@ -37,11 +37,11 @@ def register(sub) -> None:
 
 
 def _space_weather(args):
-    from leonid_core.spaceweather_source import ConstantSpaceWeather
+    from leonid_core.spaceweather.source import ConstantSpaceWeather
 
     if args.space_weather == "constant":
         return ConstantSpaceWeather(args.f107, args.ap)
-    from leonid_core import spaceweather
+    from leonid_core.spaceweather import history as spaceweather
 
     history = (spaceweather.load_space_weather(args.space_weather_file) if args.space_weather_file
                else spaceweather.load_default_history())
@@ -52,11 +52,11 @@ def run(args) -> int:
     import numpy as np
 
     from leonid_core.constants import R_EARTH_KM
-    from leonid_core.propagator import MeanElements, propagate
+    from leonid_core.dynamics.propagator import MeanElements, propagate
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     if args.discos:
-        from leonid_core.catalog import load_discos_cb
+        from leonid_core.catalog.satcat import load_discos_cb
 
         if args.norad_id is None:
             raise ValueError("--discos needs --norad-id")

@@ -36,7 +36,7 @@ def register(subparsers) -> None:
 
 
 def _load_archive(args):
-    from leonid_core.msfc import default_archive, load_archive
+    from leonid_core.spaceweather.msfc import default_archive, load_archive
 
     return load_archive(args.archive_dir) if args.archive_dir else default_archive()
 
@@ -44,7 +44,7 @@ def _load_archive(args):
 def run(args) -> int:
     import numpy as np
 
-    from leonid_core.msfc import select_issue
+    from leonid_core.spaceweather.msfc import select_issue
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     if not args.at and not args.score:
@@ -52,7 +52,7 @@ def run(args) -> int:
         return 2
     archive = _load_archive(args)
     if args.update_cache:
-        from leonid_core.msfc_io import update_cache
+        from leonid_core.io.msfc_files import update_cache
 
         res = update_cache(archive)
         print(f"MSFC cache: {res.summary()}", file=sys.stderr)
@@ -118,9 +118,9 @@ def _score(archive, outdir) -> None:
 
     import numpy as np
 
-    from leonid_core import forecast_scoring as fs
-    from leonid_core import plotting_forecast as pf
-    from leonid_core.spaceweather import load_default_history
+    from leonid_core.spaceweather import forecast_scoring as fs
+    from leonid_core.plotting import forecast as pf
+    from leonid_core.spaceweather.history import load_default_history
 
     out = Path(outdir)
     hist = load_default_history()

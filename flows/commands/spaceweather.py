@@ -3,7 +3,7 @@
     leonid spaceweather [--file PATH | --download [--url URL]] [--at DATE] [--include-predicted] [--json]
 
 Without ``--file``/``--download`` the newest of the cached download and the packaged offline
-files is used (``leonid_core.spaceweather_io.latest_history``).
+files is used (``leonid_core.io.spaceweather_files.latest_history``).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ def register(subparsers) -> None:
 def _summary(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from leonid_core.spaceweather import HistoricalSpaceWeather, load_space_weather
-    from leonid_core.spaceweather_io import CELESTRAK_SW_URL, download_space_weather, latest_history
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather, load_space_weather
+    from leonid_core.io.spaceweather_files import CELESTRAK_SW_URL, download_space_weather, latest_history
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     if args.file:

@@ -1,0 +1,1 @@
+"""The backtest: truth, object set-up, dispersion, scoring and reports."""

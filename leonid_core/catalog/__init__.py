@@ -1,0 +1,1 @@
+"""Catalogues of objects: SATCAT filters and DISCOS mass/area."""

@@ -1,0 +1,678 @@
+"""Ballistic coefficient C_B = Cd A / m [m^2/kg] from TLE histories.
+
+Two estimates live here (the noisy trace is cleaned and reduced to one number by
+:mod:`leonid_core.drag.filtering`):
+
+1. **BSTAR conversion** (:func:`bstar_to_cb_m2_per_kg`): SGP4's fitted drag term,
+   ``C_B = 2 B* / (R rho0)`` with ``R = 6375.135`` and ``rho0 = 2.461e-5`` (B* in
+   1/earth-radii). Units: SGP4's reference density is 2.461e-5 kg/m^2 *per km* of
+   radius (= 2.461e-8 kg/m^3), so ``R rho0 = 0.156892 kg/m^2`` per earth radius (the
+   usually quoted 0.15696615 kg/(m^2 ER) uses R = 6378.135 km) and C_B comes out in
+   m^2/kg: B* = 1e-4 /ER -> 1.27e-3 m^2/kg. Reading rho0 as kg/m^3 with R in metres
+   would make every C_B 1000x too small (1.3e-6 m^2/kg for that B*), far from the
+   instantaneous values.
+
+2. **Instantaneous C_B per pair of successive element sets**
+   (:func:`instantaneous_cb`). The physics, and why it is done this way:
+
+   * Drag is the only force that changes the *mean* orbital angular momentum
+     ``h = |r x v|`` secularly (J2 is conservative and has no secular effect on a or e).
+     Its rate, exactly, is ``d|h|/dt = h_hat . (r x a_drag) = -1/2 C_B rho |v_rel|
+     h_hat . (r x v_rel)`` with ``v_rel = v - omega_E x r`` (co-rotating atmosphere).
+   * ``|h|`` is measured from each element set's own **mean elements**,
+     ``h = sqrt(mu a (1 - e^2))`` with ``a`` SGP4's un-Kozai'd (Brouwer) mean
+     semi-major axis, each at its own epoch. The drag change over ``[t1, t2]`` is
+     ``h2(t2) - h1(t1)``. Osculating ``|r x v|`` from SGP4 states is *not* used by
+     default: J2 short-period terms make it oscillate by ~1e-3 relative, several times
+     the drag change between element sets a few days apart (the option
+     ``momentum="osculating"`` exists to demonstrate this). Comparing TLE2 at t2 with
+     TLE1 *propagated* to t2 would instead measure only the error of SGP4's own
+     BSTAR drag model, not the drag.
+   * The orbit flown between the epochs is sampled with SGP4 from the first element
+     set **with its drag terms zeroed** (pure SGP4 gravity geometry: J2/J4 secular and
+     short-period motion) and the *observed* mean-SMA decay is imposed on it: every
+     sampled orbit is moved radially by the linear interpolation of the two mean SMAs
+     (velocities rescaled accordingly). This avoids SGP4 drag blow-ups and the
+     BSTAR-model error (BSTAR is often off by a factor 3-30) in the altitude at which
+     the density is evaluated: the sampled radius is shifted by
+     ``(a2 - a1)(t - t1)/(t2 - t1)`` and the speed scaled by ``sqrt(a1 / (a1 + shift))``.
+     The SGP4 path includes the J2 short-period radius (its orbit mean lies ~4.6 km
+     above the Brouwer mean a in LEO: ~7 % in density at 400 km), which is where the
+     object flies; ``CbPairConfig.path="mean_kepler"`` samples the bare mean ellipse
+     instead, for consistency studies with propagators that omit that term.
+   * Sampling: whole orbits, ``samples_per_orbit`` (48: 1/48 orbit ~ 113 s at 90 min,
+     enough for the day/night and perigee structure; trapezoid sums of a smooth periodic
+     function converge fast) per orbit; every orbit in the interval up to
+     ``max_orbits_per_pair`` (24), beyond that 24 whole orbits evenly spread over the
+     interval (stratified sampling: caps the cost at 1152 samples per pair while still
+     sampling every ~7 h of a weekly gap, finer than the daily F10.7 and comparable to
+     the 3-hour ap). NRLMSISE-00 with the actual space weather at every sample; all
+     samples of a chunk of pairs go to pymsis in ONE call (SGP4 is one C-level
+     ``sgp4_array`` call per pair over all its samples).
+   * Estimates per pair (both are returned)::
+
+       C_B       = -2 (h2 - h1) / (dt * <rho |v_rel| h_hat.(r x v_rel)>)     (exact drag torque)
+       f_drag    = (h2 - h1) / (a_mean dt)                                   [m/s^2]
+       C_B_wp    = -2 f_drag / (<rho> <v_rel^2>)                             (whitepaper form)
+
+     The two agree for near-circular orbits; the first is the exact orbit average of
+     the drag torque and stays unbiased when rho and v are correlated (eccentric
+     orbits). ``cb_m2_per_kg`` is the first.
+
+Interval and identity rules (every rejection is counted):
+
+* **Short intervals**: element sets closer than ``min_interval_days`` (0.5 d) to the
+  previously kept set are thinned (greedy, in epoch order; identical epochs included):
+  over < 0.5 d the drag change is comparable to TLE noise and the sets are not
+  independent fits. Counted as ``thinned_short_interval``.
+* **Long intervals**: a pair longer than ``max_interval_days`` (21 d) is rejected
+  (``interval_too_long``): the linear SMA interpolation used for the sampled path is
+  no longer valid at low altitude (decay accelerates), and gaps that long are tracking
+  outages (the shared histories have routine gaps up to ~10 d and outages of months).
+* **Not the same object** (cross-tags, bad fits), on element sets: a set whose mean SMA
+  departs from the chord through its two neighbours (one-sided extrapolation at the
+  ends) by more than ``spike_z`` local robust sigmas and ``spike_floor_km``, and more
+  than its neighbours do (a spike displaces their chords too), *and* one of whose
+  two adjacent SMA steps is a rise beyond noise while its two neighbours agree (the
+  step across the set matches the local decay rate, a running median), is
+  ``sma_spike`` (repeated for up to ``spike_passes`` passes). Drag only lowers the
+  SMA: a monotone fall that curves (accelerating decay at the end of life) is not a
+  spike, and a persistent raise is a manoeuvre, left to cb_filter; chords across gaps
+  > ``max_interval_days`` are not judged. A set whose orbital plane (mean i, RAAN
+  with SGP4's secular node rate) disagrees with BOTH neighbours by more than
+  ``max_plane_change_deg`` is ``plane_spike``. Such sets are removed and the pair is formed across them. A
+  persistent plane change between consecutive kept sets rejects that pair
+  (``plane_jump``: the tag switched objects or a plane change was flown).
+  Persistent SMA *raises* (manoeuvres) are detected in :mod:`cb_filter`, which knows
+  the noise level.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from sgp4.api import WGS72, Satrec
+
+from leonid_core.dynamics.atmosphere import density_kg_m3
+from leonid_core.constants import OMEGA_EARTH_RAD_S, R_EARTH_KM, SECONDS_PER_DAY
+from leonid_core.dynamics.geodesy import inertial_to_geodetic
+from leonid_core.spaceweather.source import SpaceWeatherSource
+
+#: Earth radius used by the BSTAR definition [km]
+BSTAR_EARTH_RADIUS_KM = 6375.135
+#: Reference density of the BSTAR definition [kg/m^2 per km of radius] (= 2.461e-8 kg/m^3)
+BSTAR_RHO0_KG_M2_PER_KM = 2.461e-5
+#: JD of the SGP4 "epoch" origin (1949-12-31 00:00 UT)
+_JD_SGP4_EPOCH0 = 2433281.5
+_JD_MJD0 = 2400000.5
+
+# per-pair rejection reasons produced here
+REASON_INTERVAL_TOO_LONG = "interval_too_long"
+REASON_PLANE_JUMP = "plane_jump"
+REASON_SGP4_ERROR = "sgp4_error"
+# per-element-set screening reasons
+SET_THINNED = "thinned_short_interval"
+SET_SMA_SPIKE = "sma_spike"
+SET_PLANE_SPIKE = "plane_spike"
+
+
+def bstar_to_cb_m2_per_kg(bstar_per_earth_radii) -> np.ndarray:
+    """TLE BSTAR [1/earth-radii] -> C_B [m^2/kg]: ``C_B = 2 B* / (R rho0)``.
+
+    ``R = 6375.135 km`` and ``rho0 = 2.461e-5 kg/m^2/km`` (see module doc), so
+    ``R rho0 = 0.15689 kg/m^2`` and B* = 1e-4 /ER gives 1.2748e-3 m^2/kg.
+    """
+    b = np.asarray(bstar_per_earth_radii, dtype=float)
+    return 2.0 * b / (BSTAR_EARTH_RADIUS_KM * BSTAR_RHO0_KG_M2_PER_KM)
+
+
+@dataclass(frozen=True)
+class CbPairConfig:
+    """Sampling and screening settings for :func:`instantaneous_cb` (see module doc)."""
+
+    samples_per_orbit: int = 48
+    max_orbits_per_pair: int = 24
+    min_interval_days: float = 0.5
+    max_interval_days: float = 21.0
+    #: plane-consistency threshold [deg] for element sets/pairs (mean-element noise is
+    #: ~0.001 deg; 0.2 deg is > 50 sigma but far below the plane separation of
+    #: objects from different launches)
+    max_plane_change_deg: float = 0.2
+    #: SMA spike: robust z (local MAD over +-``spike_window`` sets) and absolute floor
+    spike_z: float = 8.0
+    spike_floor_km: float = 0.1
+    spike_window: int = 25
+    spike_passes: int = 4
+    #: "mean" (default, see module doc) or "osculating" (|r x v| from SGP4 at each epoch)
+    momentum: str = "mean"
+    #: geometry the density is sampled on: "sgp4" (default: SGP4 with drag zeroed, i.e.
+    #: the osculating path incl. J2 short-period terms, whose orbit-mean radius lies
+    #: ~4.6 km above the Brouwer mean a in LEO) or "mean_kepler" (the Keplerian ellipse
+    #: of the mean elements, as a mean-element propagator sees it; for consistency
+    #: studies with such a propagator)
+    path: str = "sgp4"
+    #: pairs per pymsis batch (memory bound: ~1152 samples per pair)
+    chunk_pairs: int = 1500
+
+
+@dataclass
+class InstantaneousCb:
+    """Result of :func:`instantaneous_cb`.
+
+    ``sets``: one row per input element set (input order kept as column ``input_index``,
+    rows sorted by epoch): ``epoch_mjd, a_km`` (SGP4 un-Kozai'd mean SMA, WGS-72),
+    ``sma_alt_km`` (a - 6378.137 km), ``e, inc_deg, raan_deg, bstar_per_earth_radii,
+    cb_bstar_m2_per_kg, h_mean_m2_s, sma_residual_km`` (vs neighbour chord) and
+    ``status`` ('' kept, else the screening reason).
+
+    ``pairs``: one row per pair of consecutive kept sets: ``i1, i2`` (row positions in
+    ``sets``), ``t1_mjd, t2_mjd, dt_days, mid_mjd, a1_km, a2_km, da_km,
+    sma_alt_mid_km, dh_m2_s, rho_mean_kg_m3, v_rel2_mean_m2_s2, torque_mean_kg_s2``
+    (<rho |v_rel| h_hat.(r x v_rel)>), ``f_drag_m_s2, cb_m2_per_kg,
+    cb_whitepaper_m2_per_kg, cb_bstar_m2_per_kg`` (mean of the two sets),
+    ``f107_mean_sfu, ap_mean, plane_change_deg, n_samples, reject_reason``
+    ('' = computed; NaN physics columns otherwise).
+
+    ``counts``: rejection/thinning counts by reason, plus ``n_sets``, ``n_pairs``.
+    """
+
+    sets: pd.DataFrame
+    pairs: pd.DataFrame
+    counts: dict = field(default_factory=dict)
+    object_id: str = ""
+
+
+# --------------------------------------------------------------------------- mean elements
+
+
+def _satrecs(line1, line2, object_id: str) -> list[Satrec]:
+    out = []
+    for k, (l1, l2) in enumerate(zip(line1, line2)):
+        try:
+            s = Satrec.twoline2rv(str(l1), str(l2))
+        except Exception as exc:  # sgp4 raises ValueError with varying messages
+            raise ValueError(f"{object_id}: element set {k} could not be read by SGP4: {exc}") from exc
+        if s.error != 0:
+            raise ValueError(f"{object_id}: element set {k}: SGP4 initialisation error code {s.error}")
+        if s.method != "n":
+            raise ValueError(
+                f"{object_id}: element set {k} is a deep-space (period >= 225 min) orbit; "
+                "C_B estimation is implemented for near-Earth (LEO) element sets only"
+            )
+        out.append(s)
+    return out
+
+
+def mean_elements_table(line1, line2, object_id: str = "") -> pd.DataFrame:
+    """Mean elements of TLE lines as SGP4 reads them (WGS-72 constants), one row each.
+
+    Columns: ``epoch_mjd`` (UTC MJD), ``a_km`` (un-Kozai'd mean SMA = SGP4's ``a``),
+    ``sma_alt_km`` (a - 6378.137), ``e``, ``inc_deg``, ``raan_deg``, ``argp_deg``,
+    ``nodedot_deg_day`` (SGP4 secular node rate), ``bstar_per_earth_radii``,
+    ``cb_bstar_m2_per_kg``, ``h_mean_m2_s`` (= sqrt(mu a (1-e^2)), m^2/s).
+    """
+    sats = _satrecs(line1, line2, object_id)
+    return _table_from_satrecs(sats)
+
+
+def _table_from_satrecs(sats) -> pd.DataFrame:
+    n = len(sats)
+    g = np.array(
+        [
+            (s.jdsatepoch - _JD_MJD0 + s.jdsatepochF, s.a * s.radiusearthkm, s.ecco, s.inclo, s.nodeo,
+             s.argpo, s.nodedot, s.bstar, s.mu)
+            for s in sats
+        ],
+        dtype=float,
+    ).reshape(n, 9)
+    a_km, e = g[:, 1], g[:, 2]
+    h = np.sqrt(g[:, 8] * a_km * (1.0 - e**2)) * 1.0e6  # km^2/s -> m^2/s
+    return pd.DataFrame(
+        {
+            "epoch_mjd": g[:, 0],
+            "a_km": a_km,
+            "sma_alt_km": a_km - R_EARTH_KM,
+            "e": e,
+            "inc_deg": np.rad2deg(g[:, 3]),
+            "raan_deg": np.rad2deg(g[:, 4]),
+            "argp_deg": np.rad2deg(g[:, 5]),
+            "nodedot_deg_day": np.rad2deg(g[:, 6]) * 1440.0,
+            "bstar_per_earth_radii": g[:, 7],
+            "cb_bstar_m2_per_kg": bstar_to_cb_m2_per_kg(g[:, 7]),
+            "h_mean_m2_s": h,
+        }
+    )
+
+
+# --------------------------------------------------------------------------- screening
+
+
+def _plane_normals(inc_deg, raan_deg):
+    i, o = np.deg2rad(inc_deg), np.deg2rad(raan_deg)
+    return np.stack((np.sin(i) * np.sin(o), -np.sin(i) * np.cos(o), np.cos(i)), axis=-1)
+
+
+def plane_angle_deg(inc1_deg, raan1_deg, nodedot1_deg_day, dt_days, inc2_deg, raan2_deg) -> np.ndarray:
+    """Angle [deg] between the mean orbital plane of set 1 carried to the epoch of set 2
+    (RAAN advanced at SGP4's secular node rate over ``dt_days``, may be negative) and
+    the mean plane of set 2."""
+    n1 = _plane_normals(inc1_deg, np.asarray(raan1_deg) + np.asarray(nodedot1_deg_day) * dt_days)
+    n2 = _plane_normals(inc2_deg, raan2_deg)
+    c = np.clip(np.sum(n1 * n2, axis=-1), -1.0, 1.0)
+    # arccos is ill-conditioned near 0: use the cross-product norm
+    s = np.linalg.norm(np.cross(n1, n2), axis=-1)
+    return np.rad2deg(np.arctan2(s, c))
+
+
+def _running_mad(x: np.ndarray, half: int) -> np.ndarray:
+    """Centred running 1.4826*MAD about 0-centred median, NaN-aware (window 2*half+1)."""
+    n = x.size
+    out = np.full(n, np.nan)
+    if n == 0:
+        return out
+    pad = np.concatenate((np.full(half, np.nan), x, np.full(half, np.nan)))
+    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
+    med = np.nanmedian(win, axis=1, keepdims=True) if np.any(np.isfinite(x)) else np.zeros((n, 1))
+    with np.errstate(all="ignore"):
+        out = 1.4826 * np.nanmedian(np.abs(win - med), axis=1)
+    return out
+
+
+def _running_median(x: np.ndarray, half: int) -> np.ndarray:
+    """Centred NaN-aware running median (window 2*half+1)."""
+    if x.size == 0:
+        return x.copy()
+    pad = np.concatenate((np.full(half, np.nan), x, np.full(half, np.nan)))
+    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(win, axis=1)
+
+
+def sma_chord_residual_km(t_mjd: np.ndarray, a_km: np.ndarray) -> np.ndarray:
+    """Residual of each mean SMA from the straight line through its two neighbours in
+    time (interior points), or from the extrapolation of its two nearest neighbours on
+    the one available side (first/last point). NaN when fewer than 3 points."""
+    t, a = np.asarray(t_mjd, float), np.asarray(a_km, float)
+    n = t.size
+    r = np.full(n, np.nan)
+    if n < 3:
+        return r
+    t0, t1, t2 = t[:-2], t[1:-1], t[2:]
+    w = np.where(t2 > t0, (t1 - t0) / np.where(t2 > t0, t2 - t0, 1.0), 0.5)
+    r[1:-1] = a[1:-1] - (a[:-2] + w * (a[2:] - a[:-2]))
+
+    def extrap(tq, ta, tb, aa, ab):
+        return aa + (ab - aa) * (tq - ta) / (tb - ta) if tb != ta else aa
+
+    r[0] = a[0] - extrap(t[0], t[1], t[2], a[1], a[2])
+    r[-1] = a[-1] - extrap(t[-1], t[-3], t[-2], a[-3], a[-2])
+    return r
+
+
+def screen_element_sets(table: pd.DataFrame, config: CbPairConfig) -> np.ndarray:
+    """Status per row of an epoch-sorted mean-element table ('' kept, else a reason).
+
+    Applies, in order: greedy thinning of sets closer than ``min_interval_days`` to the
+    previous kept set; then up to ``spike_passes`` passes of SMA-spike and plane-spike
+    detection among the kept sets (see module doc).
+    """
+    n = len(table)
+    status = np.full(n, "", dtype=object)
+    t = table["epoch_mjd"].to_numpy()
+    last = -np.inf
+    for k in range(n):  # greedy thinning (sequential by nature; n <= ~1e4)
+        if t[k] - last < config.min_interval_days:
+            status[k] = SET_THINNED
+        else:
+            last = t[k]
+    a = table["a_km"].to_numpy()
+    inc = table["inc_deg"].to_numpy()
+    raan = table["raan_deg"].to_numpy()
+    nd = table["nodedot_deg_day"].to_numpy()
+    for _ in range(config.spike_passes):
+        idx = np.flatnonzero(status == "")
+        if idx.size < 4:
+            break
+        res = sma_chord_residual_km(t[idx], a[idx])
+        scale = _running_mad(res, config.spike_window)
+        thr = np.maximum(config.spike_z * np.nan_to_num(scale, nan=0.0), config.spike_floor_km)
+        # a spike also displaces its neighbours' chord residuals (by about half): flag only
+        # local maxima of |residual|/threshold; further passes catch remaining spikes
+        q = np.abs(res) / thr
+        qn = np.maximum(np.r_[0.0, q[:-1]], np.r_[q[1:], 0.0])
+        # drag only lowers the SMA: a real spike makes one of the two adjacent steps a rise
+        # beyond noise, while its two neighbours agree with each other (the step across
+        # the set is not a rise). A monotone fall that merely curves (accelerating decay
+        # at the end of life) is not a spike, and neither is a persistent raise (a
+        # manoeuvre: cb_filter's business). Chords across gaps > max_interval_days say
+        # nothing. End points have one neighbour: the adjacent step must be a rise.
+        aa = a[idx]
+        da = np.diff(aa)
+        gap = np.diff(t[idx])
+        rise_tol = np.maximum(3.0 * np.nan_to_num(scale, nan=0.0), config.spike_floor_km)
+        rise = np.zeros(idx.size, bool)
+        rise[1:] |= da > rise_tol[1:]
+        rise[:-1] |= da > rise_tol[:-1]
+        rate = _running_median(da / np.where(gap > 0, gap, np.nan), config.spike_window)  # km/day
+        rate_at = np.r_[rate[0], 0.5 * (rate[1:] + rate[:-1]), rate[-1]]
+        bridged_ok = np.ones(idx.size, bool)
+        tt = t[idx]
+        bridged_ok[1:-1] = (aa[2:] - aa[:-2]) - np.nan_to_num(rate_at[1:-1]) * (tt[2:] - tt[:-2]) <= rise_tol[1:-1]
+        long_gap = np.zeros(idx.size, bool)
+        long_gap[1:] |= gap > config.max_interval_days
+        long_gap[:-1] |= gap > config.max_interval_days
+        sma_bad = (q > 1.0) & (q >= qn) & rise & bridged_ok & ~long_gap
+        # plane: compare with previous and next kept set; spike if inconsistent with both
+        prev = np.r_[idx[1], idx[:-1]]  # first point: compare with next twice
+        nxt = np.r_[idx[1:], idx[-2]]
+        ang_p = plane_angle_deg(inc[prev], raan[prev], nd[prev], t[idx] - t[prev], inc[idx], raan[idx])
+        ang_n = plane_angle_deg(inc[nxt], raan[nxt], nd[nxt], t[idx] - t[nxt], inc[idx], raan[idx])
+        plane_bad = np.minimum(ang_p, ang_n) > config.max_plane_change_deg
+        # the two ends cannot be judged on the plane by "both neighbours": compare with the
+        # second neighbour on the same side too
+        if idx.size >= 3:
+            for end, other2 in ((0, 2), (idx.size - 1, idx.size - 3)):
+                j = idx[other2]
+                a2 = plane_angle_deg(inc[j], raan[j], nd[j], t[idx[end]] - t[j], inc[idx[end]], raan[idx[end]])
+                plane_bad[end] = plane_bad[end] and a2 > config.max_plane_change_deg
+        if not (np.any(sma_bad) or np.any(plane_bad)):
+            break
+        status[idx[plane_bad]] = SET_PLANE_SPIKE
+        status[idx[sma_bad & ~plane_bad]] = SET_SMA_SPIKE
+    return status
+
+
+# --------------------------------------------------------------------------- pair physics
+
+
+def _zero_drag_satrec(s: Satrec) -> Satrec:
+    """Copy of an SGP4 record with BSTAR, ndot, nddot set to 0 (pure gravity geometry)."""
+    z = Satrec()
+    z.sgp4init(
+        WGS72, "i", s.satnum, s.jdsatepoch + s.jdsatepochF - _JD_SGP4_EPOCH0,
+        0.0, 0.0, 0.0, s.ecco, s.argpo, s.inclo, s.mo, s.no_kozai, s.nodeo,
+    )
+    return z
+
+
+def _sample_offsets_days(dt_days: np.ndarray, period_days: np.ndarray, config: CbPairConfig):
+    """Per pair: sample time offsets from t1 [days].
+
+    Whole orbits of length P with ``samples_per_orbit`` mid-point samples each; orbit
+    starts evenly spread over [0, dt - P]; number of orbits = clip(floor(dt/P), 1, cap).
+    With floor(dt/P) <= cap the orbits tile the interval (up to < 1 orbit of overlap).
+    """
+    m = config.samples_per_orbit
+    n_orb = np.clip(np.floor(dt_days / period_days), 1, config.max_orbits_per_pair).astype(int)
+    frac = (np.arange(m) + 0.5) / m
+    offsets = []
+    for dt, p, nb in zip(dt_days, period_days, n_orb):
+        starts = np.linspace(0.0, max(dt - p, 0.0), nb) if nb > 1 else np.array([max(dt - p, 0.0) / 2.0])
+        offsets.append((starts[:, None] + frac[None, :] * p).ravel())
+    return offsets
+
+
+def instantaneous_cb(
+    line1,
+    line2,
+    space_weather: SpaceWeatherSource,
+    *,
+    epoch_mjd=None,
+    config: CbPairConfig = CbPairConfig(),
+    density_model=density_kg_m3,
+    object_id: str = "",
+) -> InstantaneousCb:
+    """Instantaneous C_B for every pair of successive (screened) element sets.
+
+    Parameters
+    ----------
+    line1, line2 : sequences of str
+        TLE lines of ONE object (any order; sorted by epoch here).
+    space_weather : SpaceWeatherSource
+        Drivers for NRLMSISE-00 at every path sample (coverage errors propagate).
+    epoch_mjd : array, optional
+        Epochs [UTC MJD] as parsed elsewhere; checked against the lines (1 ms).
+    config : CbPairConfig
+    density_model : callable ``(mjd, lat_deg, lon_deg, alt_km, drivers) -> kg/m^3``
+    object_id : str
+        Used in error messages and carried on the result.
+
+    Returns
+    -------
+    InstantaneousCb (see its docstring for the tables and units).
+    """
+    line1 = list(line1)
+    line2 = list(line2)
+    if len(line1) != len(line2):
+        raise ValueError(f"{object_id}: {len(line1)} line-1 but {len(line2)} line-2 records")
+    if config.path not in ("sgp4", "mean_kepler"):
+        raise ValueError(f"path must be 'sgp4' or 'mean_kepler', not {config.path!r}")
+    if config.momentum not in ("mean", "osculating"):
+        raise ValueError(f"momentum must be 'mean' or 'osculating', not {config.momentum!r}")
+    sats = _satrecs(line1, line2, object_id)
+    table = _table_from_satrecs(sats)
+    table.insert(0, "input_index", np.arange(len(table)))
+    if epoch_mjd is not None:
+        ep = np.asarray(epoch_mjd, float)
+        if ep.shape != (len(table),):
+            raise ValueError(f"{object_id}: epoch_mjd has shape {ep.shape}, expected ({len(table)},)")
+        bad = np.flatnonzero(np.abs(ep - table["epoch_mjd"].to_numpy()) > 1.0e-3 / SECONDS_PER_DAY)
+        if bad.size:
+            k = bad[0]
+            raise ValueError(
+                f"{object_id}: element set {k}: epoch_mjd {ep[k]:.8f} disagrees with its lines "
+                f"({table['epoch_mjd'].iat[k]:.8f})"
+            )
+    order = np.argsort(table["epoch_mjd"].to_numpy(), kind="stable")
+    table = table.iloc[order].reset_index(drop=True)
+    sats = [sats[k] for k in order]
+    status = screen_element_sets(table, config)
+    table["sma_residual_km"] = np.nan
+    kept = np.flatnonzero(status == "")
+    if kept.size >= 3:
+        table.loc[kept, "sma_residual_km"] = sma_chord_residual_km(
+            table["epoch_mjd"].to_numpy()[kept], table["a_km"].to_numpy()[kept]
+        )
+    table["status"] = status
+
+    counts = {"n_sets": int(len(table))}
+    for reason in (SET_THINNED, SET_SMA_SPIKE, SET_PLANE_SPIKE):
+        counts[reason] = int(np.sum(status == reason))
+
+    i1, i2 = kept[:-1], kept[1:]
+    pairs = _pair_frame(table, i1, i2)
+    reason = np.full(len(pairs), "", dtype=object)
+    reason[pairs["dt_days"].to_numpy() > config.max_interval_days] = REASON_INTERVAL_TOO_LONG
+    plane_bad = (pairs["plane_change_deg"].to_numpy() > config.max_plane_change_deg) & (reason == "")
+    reason[plane_bad] = REASON_PLANE_JUMP
+    ok = np.flatnonzero(reason == "")
+    if ok.size:
+        phys, sgp4_bad = _pair_physics(table, sats, i1[ok], i2[ok], space_weather, config, density_model)
+        for col, val in phys.items():
+            pairs.loc[pairs.index[ok], col] = val
+        reason[ok[sgp4_bad]] = REASON_SGP4_ERROR
+        for col in phys:
+            pairs.loc[pairs.index[ok[sgp4_bad]], col] = np.nan
+    pairs["reject_reason"] = reason
+    counts["n_pairs"] = int(len(pairs))
+    for r in (REASON_INTERVAL_TOO_LONG, REASON_PLANE_JUMP, REASON_SGP4_ERROR):
+        counts[r] = int(np.sum(reason == r))
+    counts["n_pairs_computed"] = int(np.sum(reason == ""))
+    return InstantaneousCb(sets=table, pairs=pairs, counts=counts, object_id=object_id)
+
+
+def instantaneous_cb_from_frame(df: pd.DataFrame, space_weather: SpaceWeatherSource, **kw) -> InstantaneousCb:
+    """:func:`instantaneous_cb` on a tidy TLE table with columns ``line1, line2`` and
+    optionally ``epoch_mjd`` (checked) and ``norad_id`` (used as the object id)."""
+    for col in ("line1", "line2"):
+        if col not in df.columns:
+            raise ValueError(f"TLE table has no column {col!r} (columns: {list(df.columns)})")
+    if "object_id" not in kw and "norad_id" in df.columns and len(df):
+        kw["object_id"] = str(df["norad_id"].iloc[0])
+    ep = df["epoch_mjd"].to_numpy() if "epoch_mjd" in df.columns else None
+    return instantaneous_cb(df["line1"].tolist(), df["line2"].tolist(), space_weather, epoch_mjd=ep, **kw)
+
+
+_PHYS_COLS = (
+    "dh_m2_s", "rho_mean_kg_m3", "v_rel2_mean_m2_s2", "torque_mean_kg_s2", "f_drag_m_s2",
+    "cb_m2_per_kg", "cb_whitepaper_m2_per_kg", "f107_mean_sfu", "ap_mean", "n_samples",
+)
+
+
+def _pair_frame(table: pd.DataFrame, i1: np.ndarray, i2: np.ndarray) -> pd.DataFrame:
+    t = table["epoch_mjd"].to_numpy()
+    a = table["a_km"].to_numpy()
+    ang = plane_angle_deg(
+        table["inc_deg"].to_numpy()[i1], table["raan_deg"].to_numpy()[i1],
+        table["nodedot_deg_day"].to_numpy()[i1], t[i2] - t[i1],
+        table["inc_deg"].to_numpy()[i2], table["raan_deg"].to_numpy()[i2],
+    )
+    cbb = table["cb_bstar_m2_per_kg"].to_numpy()
+    df = pd.DataFrame(
+        {
+            "i1": i1, "i2": i2, "t1_mjd": t[i1], "t2_mjd": t[i2], "dt_days": t[i2] - t[i1],
+            "mid_mjd": 0.5 * (t[i1] + t[i2]), "a1_km": a[i1], "a2_km": a[i2], "da_km": a[i2] - a[i1],
+            "sma_alt_mid_km": 0.5 * (a[i1] + a[i2]) - R_EARTH_KM,
+            "cb_bstar_m2_per_kg": 0.5 * (cbb[i1] + cbb[i2]), "plane_change_deg": ang,
+        }
+    )
+    for col in _PHYS_COLS:
+        df[col] = np.nan
+    return df
+
+
+def _pair_physics(table, sats, i1, i2, space_weather, config, density_model):
+    """Vectorised physics for pairs (i1[k], i2[k]) in chunks; returns (columns, sgp4_bad)."""
+    n = i1.size
+    cols = {c: np.full(n, np.nan) for c in _PHYS_COLS}
+    sgp4_bad = np.zeros(n, dtype=bool)
+    zero = {}
+    for s0 in range(0, n, config.chunk_pairs):
+        sl = slice(s0, min(n, s0 + config.chunk_pairs))
+        out, bad = _pair_chunk(table, sats, i1[sl], i2[sl], space_weather, config, density_model, zero)
+        for c in cols:
+            cols[c][sl] = out[c]
+        sgp4_bad[sl] = bad
+    return cols, sgp4_bad
+
+
+def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_cache):
+    t = table["epoch_mjd"].to_numpy()
+    a_km = table["a_km"].to_numpy()
+    mu = sats[0].mu  # km^3/s^2 (WGS-72, consistent with SGP4's a)
+    t1, t2 = t[i1], t[i2]
+    dt = t2 - t1
+    a1, a2 = a_km[i1], a_km[i2]
+    period_days = 2.0 * np.pi * np.sqrt(a1**3 / mu) / SECONDS_PER_DAY
+    offsets = _sample_offsets_days(dt, period_days, config)
+    npair = i1.size
+    sizes = np.array([o.size for o in offsets])
+    pair_of = np.repeat(np.arange(npair), sizes)
+    r = np.empty((sizes.sum(), 3))
+    v = np.empty((sizes.sum(), 3))
+    bad = np.zeros(npair, dtype=bool)
+    pos = 0
+    for k in range(npair):
+        j = i1[k]
+        off = offsets[k]
+        if config.path == "mean_kepler":
+            rr, vv = _mean_kepler_states(sats[j], off * 1440.0)
+        else:
+            if j not in zero_cache:
+                zero_cache[j] = _zero_drag_satrec(sats[j])
+            z = zero_cache[j]
+            jd = np.full(off.size, z.jdsatepoch)
+            fr = z.jdsatepochF + (t1[k] - (z.jdsatepoch - _JD_MJD0 + z.jdsatepochF)) + off
+            err, rr, vv = z.sgp4_array(jd, fr)
+            if np.any(err != 0):
+                bad[k] = True
+        r[pos:pos + off.size] = rr
+        v[pos:pos + off.size] = vv
+        pos += off.size
+    # impose the observed mean-SMA decay on the zero-drag path (whose mean SMA is a1
+    # throughout): radial shift delta(t) = (a2 - a1) (t - t1)/dt, speed scaled by
+    # sqrt(a1/(a1 + delta)) (vis-viva at fixed eccentricity)
+    off_all = np.concatenate(offsets)
+    t_s = t1[pair_of] + off_all
+    delta = (a2 - a1)[pair_of] * off_all / dt[pair_of]
+    rn = np.linalg.norm(r, axis=1)
+    r = r * ((rn + delta) / rn)[:, None]
+    v = v * np.sqrt(a1[pair_of] / (a1[pair_of] + delta))[:, None]
+    # density along the corrected path, one pymsis call for the whole chunk
+    lat, lon, alt = inertial_to_geodetic(r, t_s)
+    drivers = space_weather.msis_inputs(t_s)
+    rho = density_model(t_s, lat, lon, alt, drivers)
+    w = np.array([0.0, 0.0, OMEGA_EARTH_RAD_S])
+    r_m, v_ms = r * 1.0e3, v * 1.0e3
+    v_rel = v_ms - np.cross(w, r_m)
+    h_vec = np.cross(r_m, v_ms)
+    h_hat = h_vec / np.linalg.norm(h_vec, axis=1)[:, None]
+    vr = np.linalg.norm(v_rel, axis=1)
+    torque = rho * vr * np.sum(h_hat * np.cross(r_m, v_rel), axis=1)
+
+    def pmean(x):
+        return np.bincount(pair_of, weights=x, minlength=npair) / sizes
+
+    rho_m = pmean(rho)
+    v2_m = pmean(vr**2)
+    tq_m = pmean(torque)
+    f107_m = pmean(np.broadcast_to(np.asarray(drivers.f107, float), t_s.shape))
+    ap_m = pmean(np.broadcast_to(np.asarray(drivers.ap, float), t_s.shape + (7,))[:, 0])
+    if config.momentum == "mean":
+        h = table["h_mean_m2_s"].to_numpy()
+        dh = h[i2] - h[i1]
+    else:
+        dh = np.array([_osc_h(sats[b]) - _osc_h(sats[a]) for a, b in zip(i1, i2)])
+    dt_s = dt * SECONDS_PER_DAY
+    a_mean_m = 0.5 * (a1 + a2) * 1.0e3
+    f = dh / (a_mean_m * dt_s)
+    out = {
+        "dh_m2_s": dh,
+        "rho_mean_kg_m3": rho_m,
+        "v_rel2_mean_m2_s2": v2_m,
+        "torque_mean_kg_s2": tq_m,
+        "f_drag_m_s2": f,
+        "cb_m2_per_kg": -2.0 * dh / (dt_s * tq_m),
+        "cb_whitepaper_m2_per_kg": -2.0 * f / (rho_m * v2_m),
+        "f107_mean_sfu": f107_m,
+        "ap_mean": ap_m,
+        "n_samples": sizes.astype(float),
+    }
+    return out, bad
+
+
+def _mean_kepler_states(s: Satrec, tsince_min: np.ndarray):
+    """States [km, km/s] on the Keplerian ellipse of the MEAN elements (a = SGP4's
+    Brouwer a, e, i) with SGP4's secular rates of M, omega and RAAN -- no short-period
+    terms. This is the geometry a mean-element propagator evaluates its density on."""
+    a = s.a * s.radiusearthkm
+    e = s.ecco
+    m = s.mo + s.mdot * tsince_min
+    w = s.argpo + s.argpdot * tsince_min
+    o = s.nodeo + s.nodedot * tsince_min
+    big_e = m.copy()
+    for _ in range(8):  # Newton on Kepler's equation (e < 0.2 here)
+        big_e -= (big_e - e * np.sin(big_e) - m) / (1.0 - e * np.cos(big_e))
+    nu = 2.0 * np.arctan2(np.sqrt(1 + e) * np.sin(big_e / 2), np.sqrt(1 - e) * np.cos(big_e / 2))
+    p = a * (1.0 - e * e)
+    rr = p / (1.0 + e * np.cos(nu))
+    vp = np.sqrt(s.mu / p)
+    pq = np.stack((rr * np.cos(nu), rr * np.sin(nu)), axis=-1)
+    vq = np.stack((-vp * np.sin(nu), vp * (e + np.cos(nu))), axis=-1)
+    ci, si = np.cos(s.inclo), np.sin(s.inclo)
+    co, so, cw, sw = np.cos(o), np.sin(o), np.cos(w), np.sin(w)
+    px = np.stack((co * cw - so * sw * ci, so * cw + co * sw * ci, sw * si), axis=-1)
+    qx = np.stack((-co * sw - so * cw * ci, -so * sw + co * cw * ci, cw * si), axis=-1)
+    return pq[:, :1] * px + pq[:, 1:] * qx, vq[:, :1] * px + vq[:, 1:] * qx
+
+
+def _osc_h(s: Satrec) -> float:
+    """|r x v| [m^2/s] of the SGP4 osculating state at the element set's own epoch."""
+    err, r, v = s.sgp4(s.jdsatepoch, s.jdsatepochF)
+    if err != 0:
+        return np.nan
+    return float(np.linalg.norm(np.cross(r, v))) * 1.0e6

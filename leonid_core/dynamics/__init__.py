@@ -1,0 +1,1 @@
+"""Orbit dynamics: atmosphere density, orbit averaging, the mean-element propagator."""

@@ -1,0 +1,1 @@
+"""Element sets: TLE / OMM parsing, validation and tidy tables."""

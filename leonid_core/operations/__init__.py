@@ -1,0 +1,1 @@
+"""Operational products for flying objects: lifetime forecasts."""

@@ -1,0 +1,1 @@
+"""Space weather: observed history, MSFC forecasts, the solar forecast, climatology, scoring."""

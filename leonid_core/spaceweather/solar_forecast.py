@@ -1,0 +1,392 @@
+"""Forecast space weather for the propagator: an MSFC issue, dispersed per Monte Carlo case.
+
+:class:`ForecastSpaceWeather` implements the
+:class:`~leonid_core.spaceweather.source.SpaceWeatherSource` protocol, so it plugs
+into the propagator exactly like the historical source. It is built from
+
+* the observed history *up to the start date only* (every array is cut at the
+  last observed day that ends by ``start_mjd`` before anything else is computed;
+  nothing later is kept or read, so a backtest never sees the future),
+* one MSFC issue (normally :func:`leonid_core.spaceweather.msfc.select_issue` at the start
+  date; an issue not yet published at the start date is refused),
+* ``flux_k`` (n_cases,): per-case multiples of sigma (k ~ N(0, 1) in the Monte
+  Carlo; ``case=None`` in :meth:`msis_inputs` means k = 0, the nominal).
+
+The F10.7 model, in sfu (t in UTC MJD, t_obs = end of the last observed day):
+
+1. *Issue curve* S(t): the issue's 50 % monthly values placed at mid-month and
+   interpolated daily with a PCHIP (monotone piecewise-cubic, C1, no overshoot).
+2. *Join to the observations*: the last observed 81-day average
+   A_obs = mean of the 81 observed daily F10.7 ending at t_obs. The deviation
+   of the true 81-day level from S is modelled as an Ornstein-Uhlenbeck process
+   with relaxation time ``relax_days`` (tau) conditioned on its value
+   D0 = A_obs - S(t_obs): conditional mean D0 * exp(-(t - t_obs)/tau), conditional
+   spread sigma(t) * sqrt(1 - exp(-2 (t - t_obs)/tau)). So every case starts
+   exactly at the observed level and the dispersion grows to the issue's sigma.
+   (Flare-burst days, daily F10.7 > 400 sfu, are first replaced by the previous
+   day, the rule of :class:`leonid_core.spaceweather.history.HistoricalSpaceWeather`.)
+   Default tau = 180 days, chosen on weekly start dates 1999-05..2024-12 against
+   the observed centred 81-day F10.7 (CelesTrak SW-All, contemporary issues) (mean RMS over 0-365 day leads: 16.9 sfu at
+   tau = 180 d, 17.2 at 90 d, 17.4 at 60 d, 17.9 for a permanent offset; the
+   plain issue curve had 14.3 sfu RMS at lead 0 against 9.0 with the join).
+3. *Dispersion*: sigma from the 5 %/95 % levels assuming normality, z95 = 1.6449.
+   The published bands are asymmetric (median (p95 - p50)/(p50 - p5) = 1.32 over
+   all 325 issues), so by default (``sigma_mode="split"``) a two-piece normal is
+   used: sigma+ = (p95 - p50)/z95 for k > 0, sigma- = (p50 - p5)/z95 for k < 0;
+   k = +-1.6449 then reproduces p95 and p5 exactly and the median stays p50.
+   ``sigma_mode="symmetric"`` uses the whitepaper's sigma = (p95 - p5)/(2 z95)
+   on both sides. Case value = mean + k * sigma_k(t) (sigma_k the side of k).
+4. *Beyond the issue's last month* (t_e = its mid-month): the mean historical
+   cycle (:mod:`leonid_core.spaceweather.climatology`, built only from observations
+   before the start date), phase-continued: the phase at t_e is the time since
+   the last cycle minimum of the series (observed 13-month smoothed F10.7 where
+   known, then the issue's 50 % curve) divided by the climatology's period. The
+   issue's end value and sigma are blended into the climatology with weight
+   exp(-(t - t_e)/``end_blend_days``) (default 365 d): mean = clim(phi) +
+   w (S_e - clim(phi_e)), sigma = w sigma_e + (1 - w) std_clim(phi), same k.
+5. F10.7 is clipped to a floor of ``f107_floor_sfu`` (default 60 sfu: below the
+   lowest observed 81-day average since 1957, 65.8 sfu; only unphysical low
+   tails of dispersed cases are affected).
+
+MSIS inputs: ``f107a`` = the case value at t (the forecast is already smoother
+than an 81-day average); ``f107`` (the previous day's daily flux) = the case
+value at max(t - 1 d, t_start), because daily variability is unpredictable at
+these leads and the expected daily value is the smoothed level.
+
+Ap: the issue's 50 % Ap curve (PCHIP of the monthly values), joined from the
+observed 81-day mean daily Ap at t_obs with the same exponential relaxation
+(tau); after the issue's last month it relaxes to 14 with the end blend, and
+Ap = 14 exactly from 2042-01-01 (whitepaper). Ap is not dispersed (the 5 % Ap
+level is <= 0 in some 2009-10 issues and has no normal interpretation); it is
+clipped at 0. The 7-element MSIS ``ap`` array: every element = that daily Ap
+(no 3-hourly structure is predictable).
+
+``max_step_days`` = 2: the drivers are smooth -- monthly values joined by a
+PCHIP, a 180-day relaxation, a 365-day end blend -- so over 2 days the nominal
+changes by < 1 sfu; only in the first days after the start do dispersed cases
+open faster (like sqrt(t): 0.15 sigma in the first 2 days), and the Runge-Kutta
+steps resolve that. A 1-day step would only cost run time.
+
+Everything is precomputed on a daily grid from the start date to the horizon
+(default 100 years) and evaluated by linear interpolation (error < 0.01 sfu for
+curves this smooth); evaluation is vectorised over times and cases.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from leonid_core.spaceweather.msfc import MsfcIssue, publication_mjd
+from leonid_core.spaceweather.climatology import (
+    SolarClimatology,
+    build_climatology,
+    find_cycle_minima,
+    monthly_means,
+    replace_flare_bursts,
+    smooth13,
+)
+from leonid_core.spaceweather.source import MsisInputs, SpaceWeatherCoverageError, check_coverage
+from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso, to_mjd
+
+Z95 = 1.6448536269514722  # standard normal 95th percentile
+AP_LONG_TERM = 14.0
+AP_LONG_TERM_FROM_MJD = float(datetime64_to_mjd(np.datetime64("2042-01-01")))
+SIGMA_MODES = ("split", "symmetric")
+
+
+def issue_sigma(issue: MsfcIssue, mode: str = "split") -> tuple[np.ndarray, np.ndarray]:
+    """Per-month (sigma_plus, sigma_minus) [sfu] of an issue's F10.7 under the normal assumption.
+
+    ``split``: ((p95 - p50)/z95, (p50 - p5)/z95); ``symmetric``: both (p95 - p5)/(2 z95).
+    """
+    if mode == "split":
+        return (issue.f107_p95 - issue.f107_p50) / Z95, (issue.f107_p50 - issue.f107_p5) / Z95
+    if mode == "symmetric":
+        s = (issue.f107_p95 - issue.f107_p5) / (2.0 * Z95)
+        return s, s.copy()
+    raise ValueError(f"unknown sigma_mode {mode!r}; expected one of {SIGMA_MODES}")
+
+
+@dataclass(frozen=True)
+class ObservedState:
+    """What is known at the start: last observed day end and 81-day means (F10.7 [sfu], Ap)."""
+
+    t_obs_mjd: float
+    f107_81d_sfu: float
+    ap_81d: float
+    smoothed_months: np.ndarray  # observed 13-month smoothed F10.7 (datetime64[M])
+    smoothed_sfu: np.ndarray
+    climatology: SolarClimatology | None
+    n_flare_bursts: int = 0  # daily F10.7 > 400 sfu replaced by the previous day (HistoricalSpaceWeather rule)
+
+
+def observed_state(history, start_mjd: float, max_gap_days: float = 5.0, window_days: int = 81,
+                   build_clim: bool = True) -> ObservedState:
+    """Cut the history at ``start_mjd`` and summarise it (nothing after the cut is read).
+
+    Uses only days flagged observed whose end (day + 1) is <= ``start_mjd``. Raises
+    SpaceWeatherCoverageError if the last such day ends more than ``max_gap_days``
+    before the start or if any of the last ``window_days`` days is missing.
+    """
+    dates = np.asarray(history.dates, dtype="datetime64[D]")
+    day_end = datetime64_to_mjd(dates + 1)
+    known = np.nonzero(day_end <= start_mjd)[0]
+    if known.size == 0:
+        raise SpaceWeatherCoverageError(
+            f"forecast space weather: the history ({history.source}) starts after {mjd_to_iso(start_mjd)}"
+        )
+    cut = int(known[-1]) + 1
+    # --- from here on only the slices [:cut] exist: nothing after the start is ever read
+    dates = dates[:cut]
+    day_end = day_end[:cut]
+    f = np.asarray(history.f107_obs, dtype=float)[:cut]
+    ap = np.asarray(history.ap_daily, dtype=float)[:cut]
+    obs = np.asarray(history.observed, dtype=bool)[:cut] & np.isfinite(f) & np.isfinite(ap)
+    idx = np.nonzero(obs)[0]
+    if idx.size == 0:
+        raise SpaceWeatherCoverageError(f"forecast space weather: no observed day before {mjd_to_iso(start_mjd)}")
+    last = int(idx[-1])
+    t_obs = float(day_end[last])
+    if start_mjd - t_obs > max_gap_days:
+        raise SpaceWeatherCoverageError(
+            f"forecast space weather: the last observed day in {history.source} ends {mjd_to_iso(t_obs)}, "
+            f"{start_mjd - t_obs:.1f} days before the start {mjd_to_iso(start_mjd)} (max {max_gap_days} days)"
+        )
+    lo = last - window_days + 1
+    if lo < 0 or not np.all(obs[lo:last + 1]):
+        raise SpaceWeatherCoverageError(
+            f"forecast space weather: the {window_days} days ending {str(dates[last])} are not all observed "
+            f"in {history.source}"
+        )
+    f_obs, n_burst = replace_flare_bursts(f[obs])
+    f = f.copy()
+    f[obs] = f_obs
+    mm = monthly_means(dates[obs], f_obs)
+    months, smoothed = smooth13(mm.months, mm.mean_sfu)
+    clim = build_climatology(months, smoothed, built_through_mjd=t_obs) if build_clim else None
+    return ObservedState(
+        n_flare_bursts=n_burst,
+        t_obs_mjd=t_obs,
+        f107_81d_sfu=float(np.mean(f[lo:last + 1])),
+        ap_81d=float(np.mean(ap[lo:last + 1])),
+        smoothed_months=months,
+        smoothed_sfu=smoothed,
+        climatology=clim,
+    )
+
+
+class ForecastSpaceWeather:
+    """MSFC-forecast space weather, batched per case (see module docstring for the model).
+
+    Parameters: ``history`` (SpaceWeatherHistory: dates, f107_obs, ap_daily,
+    observed, source), ``issue`` (MsfcIssue), ``start`` (date / ISO / MJD float),
+    ``flux_k`` (n_cases,) multiples of sigma. ``climatology`` may be given (it must
+    be built from data ending by the start date); by default it is built from the
+    history cut at the start. ``publication_rule`` is checked against the issue
+    (an issue not yet published at the start is refused), and an issue published
+    more than ``max_issue_age_days`` before the start is refused as stale.
+    """
+
+    def __init__(
+        self,
+        history,
+        issue: MsfcIssue,
+        start,
+        flux_k=None,
+        *,
+        climatology: SolarClimatology | None = None,
+        sigma_mode: str = "split",
+        relax_days: float = 180.0,
+        end_blend_days: float = 365.0,
+        f107_floor_sfu: float = 60.0,
+        horizon_days: float = 36525.0,
+        max_obs_gap_days: float = 5.0,
+        publication_rule: str = "next-month",
+        max_issue_age_days: float | None = 92.0,
+        max_step_days: float = 2.0,
+    ):
+        t0 = float(start) if isinstance(start, (float, int, np.floating, np.integer)) else float(to_mjd(start))
+        pub = publication_mjd(issue.issue_month, publication_rule)
+        if pub > t0:
+            raise ValueError(
+                f"MSFC issue {issue.name} counts as published from {mjd_to_iso(pub)} (rule {publication_rule!r}), "
+                f"after the start {mjd_to_iso(t0)}: a backtest must not use it"
+            )
+        if max_issue_age_days is not None and t0 - pub > max_issue_age_days:
+            raise ValueError(
+                f"MSFC issue {issue.name} (published from {mjd_to_iso(pub)}) is {t0 - pub:.0f} days older than the "
+                f"start {mjd_to_iso(t0)} (max {max_issue_age_days:g}); update the MSFC cache "
+                "(leonid solar-forecast --update-cache) or choose the contemporary issue"
+            )
+        if sigma_mode not in SIGMA_MODES:
+            raise ValueError(f"unknown sigma_mode {sigma_mode!r}; expected one of {SIGMA_MODES}")
+        k = np.zeros(1) if flux_k is None else np.atleast_1d(np.asarray(flux_k, dtype=float))
+        if k.ndim != 1 or not np.all(np.isfinite(k)):
+            raise ValueError("flux_k must be a finite 1-D array (n_cases,)")
+        if relax_days <= 0 or end_blend_days <= 0 or horizon_days <= 0:
+            raise ValueError("relax_days, end_blend_days and horizon_days must be positive")
+        state = observed_state(history, t0, max_gap_days=max_obs_gap_days, build_clim=climatology is None)
+        clim = climatology if climatology is not None else state.climatology
+        if clim.built_through_mjd > t0 + 1e-9:
+            raise ValueError(
+                f"the climatology uses data to {mjd_to_iso(clim.built_through_mjd)}, after the start "
+                f"{mjd_to_iso(t0)}: a backtest must not see the future"
+            )
+        self.issue = issue
+        self.start_mjd = t0
+        self.flux_k = k
+        self.sigma_mode = sigma_mode
+        self.relax_days = float(relax_days)
+        self.end_blend_days = float(end_blend_days)
+        self.f107_floor_sfu = float(f107_floor_sfu)
+        self.max_step_days = float(max_step_days)
+        self.coverage_mjd = (t0, t0 + float(horizon_days))
+        self.climatology = clim
+        self.observed = state
+        self._history_source = str(history.source)
+        self._build_grid(state, clim)
+
+    # ------------------------------------------------------------------ construction
+    def _build_grid(self, st: ObservedState, clim: SolarClimatology) -> None:
+        iss = self.issue
+        t0 = self.start_mjd
+        n = int(np.ceil(self.coverage_mjd[1] - t0)) + 2
+        t = t0 + np.arange(n, dtype=float)
+        mid = iss.month_mid_mjd()
+        t_e = float(mid[-1])
+        if mid[0] > st.t_obs_mjd:
+            raise ValueError(f"{iss.name}: first month {iss.first_month} starts after the last observation")
+        sp, sm = issue_sigma(iss, self.sigma_mode)
+        in_issue = t <= t_e
+        ti = np.minimum(t, t_e)
+        s_curve = PchipInterpolator(mid, iss.f107_p50)(ti)
+        sig_p = np.maximum(PchipInterpolator(mid, sp)(ti), 0.0)
+        sig_m = np.maximum(PchipInterpolator(mid, sm)(ti), 0.0)
+        ap_curve = PchipInterpolator(mid, iss.ap_p50)(ti)
+
+        # beyond the issue: phase-continued climatology, blended from the issue's end
+        phi_e = self._phase_at_issue_end(st, clim, t_e)
+        phi = phi_e + (t - t_e) / clim.period_days
+        c_mean, c_std = clim.at_phase(phi)
+        c_mean_e, c_std_e = clim.at_phase(phi_e)
+        w_e = np.exp(-np.maximum(t - t_e, 0.0) / self.end_blend_days)
+        beyond = ~in_issue
+        s_curve = np.where(beyond, c_mean + w_e * (iss.f107_p50[-1] - c_mean_e), s_curve)
+        sig_p = np.where(beyond, w_e * sp[-1] + (1 - w_e) * c_std, sig_p)
+        sig_m = np.where(beyond, w_e * sm[-1] + (1 - w_e) * c_std, sig_m)
+        ap_curve = np.where(beyond, AP_LONG_TERM + w_e * (iss.ap_p50[-1] - AP_LONG_TERM), ap_curve)
+
+        # join to the observations at t_obs (Ornstein-Uhlenbeck conditioning)
+        dt = np.maximum(t - st.t_obs_mjd, 0.0)
+        decay = np.exp(-dt / self.relax_days)
+        s_obs = float(PchipInterpolator(mid, iss.f107_p50)(st.t_obs_mjd))
+        ap_obs = float(PchipInterpolator(mid, iss.ap_p50)(st.t_obs_mjd))
+        self.join_offset_sfu = st.f107_81d_sfu - s_obs
+        mean = s_curve + self.join_offset_sfu * decay
+        cond = np.sqrt(np.maximum(1.0 - decay**2, 0.0))
+        ap = ap_curve + (st.ap_81d - ap_obs) * decay
+        ap = np.where(t >= AP_LONG_TERM_FROM_MJD, AP_LONG_TERM, ap)
+
+        self._t_grid0 = t0
+        self._mean = mean
+        self._sig_plus = sig_p * cond
+        self._sig_minus = sig_m * cond
+        self._ap = np.maximum(ap, 0.0)
+        self.issue_end_mjd = t_e
+        self.issue_end_phase = phi_e
+
+    def _phase_at_issue_end(self, st: ObservedState, clim: SolarClimatology, t_e: float) -> float:
+        """Cycle phase (in [0, 1)) at the issue's last month: time since the last minimum / period."""
+        ok = np.isfinite(st.smoothed_sfu)
+        obs_m, obs_s = st.smoothed_months[ok], st.smoothed_sfu[ok]
+        later = self.issue.months > obs_m[-1]
+        months = np.concatenate([obs_m, self.issue.months[later]])
+        vals = np.concatenate([obs_s, self.issue.f107_p50[later]])
+        full = np.arange(months[0], months[-1] + 1)
+        grid = np.full(full.size, np.nan)
+        grid[(months - months[0]).astype(int)] = vals
+        minima = find_cycle_minima(full, grid)
+        if minima.size == 0:
+            raise ValueError(f"no solar-cycle minimum found in the observed record + {self.issue.name}")
+        last_min = float(datetime64_to_mjd(minima[-1].astype("datetime64[D]")) + 15.0)
+        return float(np.mod((t_e - last_min) / clim.period_days, 1.0))
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def n_cases(self) -> int:
+        return int(self.flux_k.size)
+
+    @property
+    def description(self) -> str:
+        return (
+            f"MSFC forecast {self.issue.name} (50 %, sigma {self.sigma_mode}) from {mjd_to_iso(self.start_mjd)}, "
+            f"{self.n_cases} case(s); joined to observations ({self._history_source}) to "
+            f"{mjd_to_iso(self.observed.t_obs_mjd)}; mean cycle of {self.climatology.n_cycles} cycles after "
+            f"{self.issue.last_month}"
+        )
+
+    def _interp(self, arr: np.ndarray, t: np.ndarray) -> np.ndarray:
+        x = t - self._t_grid0
+        i = np.clip(np.floor(x).astype(np.int64), 0, arr.size - 2)
+        fr = x - i
+        return arr[i] * (1.0 - fr) + arr[i + 1] * fr
+
+    def _case_k(self, case, shape) -> np.ndarray:
+        if case is None:
+            return np.zeros(shape)
+        c = np.asarray(case)
+        if not np.issubdtype(c.dtype, np.integer):
+            raise TypeError("case must be an integer array (indices into flux_k)")
+        if c.size and (c.min() < 0 or c.max() >= self.n_cases):
+            raise IndexError(f"case index out of range: this source has {self.n_cases} case(s)")
+        return np.broadcast_to(self.flux_k[c], np.broadcast_shapes(shape, c.shape))
+
+    def f107_curve(self, mjd_utc, case=None) -> np.ndarray:
+        """Case F10.7 level [sfu] (the f107a MSIS input) at times ``mjd_utc``."""
+        t = np.asarray(mjd_utc, dtype=float)
+        check_coverage(t, self.coverage_mjd, "forecast space weather")
+        k = self._case_k(case, t.shape)
+        sig = np.where(k >= 0, self._interp(self._sig_plus, t), self._interp(self._sig_minus, t))
+        return np.maximum(self._interp(self._mean, t) + k * sig, self.f107_floor_sfu)
+
+    def msis_inputs(self, mjd_utc, case=None) -> MsisInputs:
+        t = np.asarray(mjd_utc, dtype=float)
+        check_coverage(t, self.coverage_mjd, "forecast space weather")
+        k = self._case_k(case, t.shape)
+        t_prev = np.maximum(t - 1.0, self.start_mjd)
+        m = self._interp(self._mean, np.stack([t, t_prev]))
+        sp = self._interp(self._sig_plus, np.stack([t, t_prev]))
+        sm = self._interp(self._sig_minus, np.stack([t, t_prev]))
+        val = np.maximum(m + k * np.where(k >= 0, sp, sm), self.f107_floor_sfu)
+        f107a, f107 = val[0], val[1]
+        ap = self._interp(self._ap, t)
+        shape = f107a.shape
+        return MsisInputs(f107=f107, f107a=f107a, ap=np.broadcast_to(ap[..., None], shape + (7,)).copy())
+
+    def sigma(self, mjd_utc) -> tuple[np.ndarray, np.ndarray]:
+        """(sigma_plus, sigma_minus) [sfu] of the F10.7 level at times ``mjd_utc`` (after the join taper)."""
+        t = np.asarray(mjd_utc, dtype=float)
+        check_coverage(t, self.coverage_mjd, "forecast space weather")
+        return self._interp(self._sig_plus, t), self._interp(self._sig_minus, t)
+
+
+def contemporary_forecast(start, flux_k=None, archive=None, history=None, rule: str = "next-month", **kwargs):
+    """The forecast source a backtest at ``start`` would have had: the issue published by then.
+
+    ``archive`` defaults to :func:`leonid_core.spaceweather.msfc.default_archive` (packaged +
+    cache, parsed once per process), ``history`` to
+    :func:`leonid_core.spaceweather.history.load_default_history`.
+    """
+    from leonid_core.spaceweather.msfc import default_archive, select_issue
+
+    if archive is None:
+        archive = default_archive()
+    if history is None:
+        from leonid_core.spaceweather.history import load_default_history
+
+        history = load_default_history()
+    issue = select_issue(archive, start, rule=rule)
+    return ForecastSpaceWeather(history, issue, start, flux_k, publication_rule=rule, **kwargs)

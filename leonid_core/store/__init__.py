@@ -1,0 +1,1 @@
+"""The artefact store: keys, committed artefacts, code versions."""
