@@ -74,7 +74,7 @@ def process_object(args) -> dict:
     from leonid_core.drag.estimation import instantaneous_cb_from_frame
     from leonid_core.drag.filtering import estimate_cb
     from leonid_core.dynamics.propagator import MeanElements, propagate
-    from leonid_core.elements.tle import parse_history_file
+    from leonid_core.elements.history import parse_history_file
     from leonid_core.backtest.truth import decay_date_to_mjd, find_truth, start_state_index
 
     nid = int(row["norad_id"])
@@ -292,7 +292,7 @@ def main(argv=None) -> int:
 def _example_figure(root: Path, index: pd.DataFrame, nid: int, out: Path, sw_file, path="sgp4") -> None:
     from leonid_core.drag.estimation import instantaneous_cb_from_frame
     from leonid_core.plotting.cb import plot_cb_trace
-    from leonid_core.elements.tle import parse_history_file
+    from leonid_core.elements.history import parse_history_file
 
     _init_worker(sw_file, path)
     row = index[index["norad_id"] == nid].iloc[0]

@@ -114,7 +114,7 @@ def split_sw(sw: dict) -> tuple[dict, dict]:
 @stage_task("ingest", code_version=INGEST_VERSION, exclude_on=(ObjectExcluded,))
 def ingest_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Parse one history file (params: norad_id, format, sha of the content; input: path)."""
-    from leonid_core.elements.tle import parse_history_file
+    from leonid_core.elements.history import parse_history_file
 
     nid = int(params["norad_id"])
     df, report = parse_history_file(params["path"], params["format"], expected_norad_id=nid)

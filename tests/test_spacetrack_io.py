@@ -25,7 +25,7 @@ from spacetrack import SpaceTrackClient
 
 from leonid_core.io import celestrak as ct
 from leonid_core.io import spacetrack as st
-from leonid_core.elements import tle
+from leonid_core.elements import omm, tle
 
 DATA = Path(__file__).parent / "data" / "tle"
 REC = DATA / "spacetrack"
@@ -187,7 +187,7 @@ def test_gp_history_by_ids_parses_recorded_reply(recorded, tmp_path):
     assert set(zip(df["line1"], df["line2"])) <= lines
     assert (df["norad_id"] == 46719).all() and df["epoch"].is_monotonic_increasing
     # the same elements as parsing the recorded file directly
-    direct, _ = tle.parse_gp_json_text((REC / "gp_history_46719.json").read_text(), "direct")
+    direct, _ = omm.parse_gp_json_text((REC / "gp_history_46719.json").read_text(), "direct")
     assert df["mean_motion_rev_per_day"].tolist() == direct["mean_motion_rev_per_day"].tolist()
 
 

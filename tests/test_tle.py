@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core.elements import tle
+from leonid_core.elements import history, tle
 
 from leonid_core.io import tle_store
 from leonid_core.constants import R_EARTH_KM
@@ -182,7 +182,7 @@ def test_csv_duplicates_match_independent_count():
     key = raw["TLE_LINE1"].str.slice(18, 63) + raw["TLE_LINE2"].str.slice(8, 63)
     expected_dups = int(key.duplicated().sum())
     assert expected_dups > 0  # the excerpt holds re-published element sets (different rev numbers)
-    df, rep = tle.parse_history_file(HIST / "46719.csv", "spacetrack-gp-history-csv")
+    df, rep = history.parse_history_file(HIST / "46719.csv", "spacetrack-gp-history-csv")
     assert rep.n_duplicates == expected_dups
     assert rep.n_ok == len(raw) - expected_dups == len(df)
     assert df["epoch"].is_monotonic_increasing
@@ -213,8 +213,8 @@ ELEMENT_COLS = [
 
 
 def test_csv_json_and_tle_text_give_identical_elements():
-    csv_df, _ = tle.parse_history_file(HIST / "46719.csv", "spacetrack-gp-history-csv")
-    json_df, _ = tle.parse_history_file(DATA / "examples" / "46719_gp_history.json", "gp-history-json")
+    csv_df, _ = history.parse_history_file(HIST / "46719.csv", "spacetrack-gp-history-csv")
+    json_df, _ = history.parse_history_file(DATA / "examples" / "46719_gp_history.json", "gp-history-json")
     raw = pd.read_csv(HIST / "46719.csv")
     text = "\n".join(f"{a}\n{b}\n{c}" for a, b, c in zip(raw["TLE_LINE0"], raw["TLE_LINE1"], raw["TLE_LINE2"]))
     tle_df, _ = tle.parse_tle_text(text, "from_csv.3le", "3le")
@@ -242,8 +242,8 @@ def test_epoch_exact_against_spacetrack_epoch_fields():
 
 
 def test_celestrak_omm_without_lines_matches_tle():
-    omm, rep = tle.parse_history_file(DATA / "celestrak" / "gp_CATNR-48252.json", "omm-json")
-    txt, _ = tle.parse_history_file(DATA / "celestrak" / "gp_CATNR-48252.tle", "3le")
+    omm, rep = history.parse_history_file(DATA / "celestrak" / "gp_CATNR-48252.json", "omm-json")
+    txt, _ = history.parse_history_file(DATA / "celestrak" / "gp_CATNR-48252.tle", "3le")
     assert rep.n_ok == 1 and bool(omm["lines_synthesized"].iloc[0]) and not bool(txt["lines_synthesized"].iloc[0])
     for c in ELEMENT_COLS[:11]:
         assert omm[c].iloc[0] == txt[c].iloc[0], c
@@ -260,7 +260,7 @@ def test_omm_field_disagreeing_with_tle_lines_is_quarantined(tmp_path):
     row[hdr.index("MEAN_MOTION")] = "15.60000000"
     p = tmp_path / "x.csv"
     p.write_text("\n".join([lines[0], lines[1], ",".join(row), "1,2,3"]) + "\n")
-    _df, rep = tle.parse_history_file(p, "spacetrack-gp-history-csv")
+    _df, rep = history.parse_history_file(p, "spacetrack-gp-history-csv")
     codes = {e.line: e.code for e in rep.quarantine}
     assert codes == {3: "omm_mismatch", 4: "parse_error"}
     assert "MEAN_MOTION" in rep.quarantine[0].reason
@@ -275,7 +275,7 @@ def test_json_quarantine_reports_line_of_object(tmp_path):
     p = tmp_path / "x.json"
     p.write_text(text)
     starts = [i + 1 for i, ln in enumerate(text.splitlines()) if ln.startswith("{")]
-    _df, rep = tle.parse_history_file(p, "gp-history-json")
+    _df, rep = history.parse_history_file(p, "gp-history-json")
     assert [(e.line, e.code) for e in rep.quarantine] == [(starts[1], "checksum"), (starts[2], "missing_field")]
     assert rep.n_ok == 1
 
@@ -306,7 +306,7 @@ def brouwer_sma_km(n_kozai_rev_day, e, i_deg):
 
 def test_sma_matches_independent_unkozai_and_spacetrack_kepler_column():
     raw = pd.read_csv(HIST / "46719.csv").drop_duplicates("TLE_LINE1")
-    df, _ = tle.parse_history_file(HIST / "46719.csv", "spacetrack-gp-history-csv")
+    df, _ = history.parse_history_file(HIST / "46719.csv", "spacetrack-gp-history-csv")
     m = df.merge(raw, left_on="line1", right_on="TLE_LINE1")
     assert len(m) == len(df)
     a_ind = brouwer_sma_km(m["MEAN_MOTION"], m["ECCENTRICITY"], m["INCLINATION"])

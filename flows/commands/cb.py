@@ -39,7 +39,7 @@ def register(sub) -> None:
 def _read_history(path: str, fmt: str, norad: int | None):
     from pathlib import Path
 
-    from leonid_core.elements import tle
+    from leonid_core.elements import history, tle
 
     suffix = Path(path).suffix.lower()
     if fmt == "auto":
@@ -47,7 +47,7 @@ def _read_history(path: str, fmt: str, norad: int | None):
     if fmt == "auto":
         df, report = tle.parse_tle_file(path, "auto")
     else:
-        df, report = tle.parse_history_file(path, fmt)
+        df, report = history.parse_history_file(path, fmt)
     if len(df) == 0:
         raise ValueError(f"{path}: no valid element sets ({report})")
     ids = sorted(df["norad_id"].unique())

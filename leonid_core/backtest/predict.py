@@ -101,7 +101,7 @@ class ObjectSetup:
 
 
 def mean_elements_from_row(row) -> MeanElements:
-    """A tidy TLE row (see :mod:`leonid_core.elements.tle`) -> the propagator's mean elements.
+    """A tidy TLE row (see :mod:`leonid_core.elements.tidy`) -> the propagator's mean elements.
 
     Uses SGP4's (Brouwer, un-Kozai'd) mean semi-major axis ``sma_km`` and the TLE's mean
     e, i, RAAN, argument of perigee: the same definition of "mean SMA" as the truth.

@@ -25,7 +25,7 @@ Filters (definitions in ``catalogs/whitepaper_filters.json``)
 7. first element set: mean SMA altitude > 300 km;
 8. last element set: perigee altitude < 500 km.
 
-Altitudes are those of the tidy TLE table (:mod:`leonid_core.elements.tle`: SGP4 Brouwer mean
+Altitudes are those of the tidy TLE table (:mod:`leonid_core.elements.tidy`: SGP4 Brouwer mean
 semi-major axis minus R_EARTH_KM).  Every filter reports ``{filter, removed,
 remaining}`` (:class:`FilterStep`) and the removed ids.
 

@@ -10,7 +10,7 @@ into place (``os.replace``); error replies ("No GP data found", "Invalid query")
 never cached.
 
 The HTTP layer is a plain ``fetcher(url, timeout_s) -> bytes`` (default :func:`http_get`,
-stdlib ``urllib``), replaceable for tests and proxies.  Parsing is :mod:`leonid_core.elements.tle`.
+stdlib ``urllib``), replaceable for tests and proxies.  Parsing is :mod:`leonid_core.elements.omm` / :mod:`~leonid_core.elements.tle`.
 """
 
 from __future__ import annotations
@@ -25,15 +25,10 @@ from pathlib import Path
 import pandas as pd
 
 from leonid_core.io.cache import cache_dir as _cache_dir
-from leonid_core.elements.tle import (
-    IngestReport,
-    ObjectProblem,
-    TLEFormatError,
-    empty_tidy_table,
-    parse_gp_csv_text,
-    parse_gp_json_text,
-    parse_tle_text,
-)
+from leonid_core.elements.omm import parse_gp_csv_text, parse_gp_json_text
+from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
+from leonid_core.elements.tidy import empty_tidy_table
+from leonid_core.elements.tle import parse_tle_text
 from leonid_core.io.atomic import atomic_write_bytes
 
 __all__ = [

@@ -22,7 +22,7 @@ the tasks layer).  They are read only when a request is made, held in
 :class:`SpaceTrackCredentials` whose ``repr``/``str`` are redacted, passed only to the
 client, and never logged or put in error messages.
 
-Parsing is :mod:`leonid_core.elements.tle` (Space-Track JSON/CSV field names as written).
+Parsing is :mod:`leonid_core.elements.omm` / :mod:`~leonid_core.elements.tle` (Space-Track JSON/CSV field names as written).
 """
 
 from __future__ import annotations
@@ -43,15 +43,10 @@ from pathlib import Path
 import pandas as pd
 
 from leonid_core.io.cache import cache_dir as _cache_dir
-from leonid_core.elements.tle import (
-    IngestReport,
-    ObjectProblem,
-    TLEFormatError,
-    empty_tidy_table,
-    parse_gp_csv_text,
-    parse_gp_json_text,
-    parse_tle_lines,
-)
+from leonid_core.elements.omm import parse_gp_csv_text, parse_gp_json_text
+from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
+from leonid_core.elements.tidy import empty_tidy_table
+from leonid_core.elements.tle import parse_tle_lines
 from leonid_core.io.atomic import atomic_write_bytes
 
 __all__ = [
@@ -423,7 +418,7 @@ class SpaceTrackSource:
 
 def _combine(frames: list[pd.DataFrame], report: IngestReport) -> tuple[pd.DataFrame, IngestReport]:
     """Concatenate per-request tables; re-deduplicate across requests (counted)."""
-    from leonid_core.elements.tle import DEDUP_COLUMNS
+    from leonid_core.elements.tidy import DEDUP_COLUMNS
 
     frames = [f for f in frames if len(f)]
     if not frames:

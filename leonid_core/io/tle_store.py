@@ -3,7 +3,7 @@
 Store layout (Hive-style, readable by pyarrow.dataset / dask / duckdb)::
 
     STORE/norad_id=<id>/data.parquet     one file per object, all columns of
-                                         leonid_core.elements.tle.TIDY_COLUMNS except norad_id
+                                         leonid_core.elements.tidy.TIDY_COLUMNS except norad_id
                                          (the partition key carries it)
     STORE/_ingest_report.json            the last ingest report (optional)
 
@@ -21,7 +21,7 @@ Histories directory layout (like the project's shared TLE data)::
 When ``format`` is absent it is inferred from the file found (``.tle`` -> 3le,
 ``.csv`` -> Space-Track CSV, ``.json`` -> JSON).  A missing file, an unknown format,
 a duplicated index row, an unparsable id, an empty history, or a history file not listed
-in the index are reported per object (:class:`~leonid_core.elements.tle.ObjectProblem`).
+in the index are reported per object (:class:`~leonid_core.elements.report.ObjectProblem`).
 """
 
 from __future__ import annotations
@@ -41,15 +41,9 @@ import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
 from leonid_core.io.atomic import atomic_write_bytes
-from leonid_core.elements.tle import (
-    TIDY_COLUMNS,
-    IngestReport,
-    ObjectProblem,
-    TLEFormatError,
-    empty_tidy_table,
-    parse_history_file,
-    split_by_object,
-)
+from leonid_core.elements.history import parse_history_file
+from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
+from leonid_core.elements.tidy import TIDY_COLUMNS, empty_tidy_table, split_by_object
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -335,7 +329,7 @@ def load_histories_dir(
     Each history is parsed with its file's format and ``expected_norad_id`` = the
     indexed id, so element sets of other objects are quarantined.  ``norad_ids``
     restricts loading to those objects.  ``strict=True`` raises
-    :class:`~leonid_core.elements.tle.TLEFormatError` at the first record or object problem.
+    :class:`~leonid_core.elements.report.TLEFormatError` at the first record or object problem.
     """
     entries, index, report = resolve_histories_dir(directory, strict=strict, norad_ids=norad_ids)
     histories: dict[int, pd.DataFrame] = {}
