@@ -35,3 +35,27 @@ def test_propagate_errors_are_clear(capsys):
     assert "no space weather for 1900" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["propagate", "--perigee-km", "480"])
+
+
+def test_propagate_with_propulsion_json(capsys):
+    """--mass-kg/--thrust-n/--isp-s/--propellant-kg/--hold-sma-alt-km add the issue's three keys;
+    the hold ends when the propellant is gone and the Tsiolkovsky delta-v matches the burn."""
+    import math
+
+    args = ["propagate", "--perigee-km", "480", "--apogee-km", "500", "--inc-deg", "51.6", "--cb", "0.01",
+            "--f107", "150", "--ap", "4", "--epoch", "2025-01-01", "--mass-kg", "100", "--thrust-n", "0.01",
+            "--isp-s", "220", "--propellant-kg", "1", "--hold-sma-alt-km", "480", "--json"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["propellant_used_kg"] == pytest.approx(1.0)
+    assert out["delta_v_m_s"] == pytest.approx(220 * 9.80665 * math.log(100 / 99), rel=1e-9)
+    assert "2025-01-01" < out["hold_end_epoch"] < out["deorbit_epoch"]
+    base = args[:15]  # up to --epoch 2025-01-01
+    assert main(base + ["--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["deorbit_epoch"] < out["deorbit_epoch"]
+    # hold until a date with propellant to spare: the hold ends on that date
+    assert main(args[:-4] + ["10", "--hold-sma-alt-km", "480", "--hold-until", "2026-01-01", "--json"]) == 0
+    held = json.loads(capsys.readouterr().out)
+    assert held["hold_end_epoch"].startswith("2026-01-01") and held["propellant_used_kg"] < 10
+    assert main(base + ["--mass-kg", "100", "--thrust-n", "0.01", "--json"]) == 1
+    assert "propulsion needs --isp-s" in capsys.readouterr().err

@@ -32,8 +32,55 @@ def register(sub) -> None:
     p.add_argument("--ap", type=float, default=4.0, help="constant Ap")
     p.add_argument("--space-weather-file", default=None, help="space-weather file for 'historical'")
     p.add_argument("--history-csv", default=None, help="write the element history to this CSV")
+    add_propulsion_arguments(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
+
+
+def add_propulsion_arguments(p) -> None:
+    """The propulsion flags (shared with ``leonid design``); all or none of them."""
+    g = p.add_argument_group("propulsive orbit control (hold a mean SMA altitude; leonid_core.dynamics.propulsion)")
+    g.add_argument("--mass-kg", type=float, default=None, help="wet mass at the epoch [kg]")
+    g.add_argument("--thrust-n", type=float, default=None, help="thrust [N]")
+    g.add_argument("--isp-s", type=float, default=None, help="specific impulse [s]")
+    g.add_argument("--propellant-kg", type=float, default=None, help="propellant at the epoch [kg]")
+    g.add_argument("--hold-sma-alt-km", type=float, default=None, help="mean SMA altitude to hold [km]")
+    g.add_argument("--hold-until", default=None, metavar="DATE", help="stop holding at this UTC date "
+                   "(default: until the propellant runs out)")
+    g.add_argument("--cb-fixed", action="store_true", help="keep C_B constant as propellant burns "
+                   "(default: C_B = Cd A / m follows the falling mass)")
+
+
+_PROPULSION_FLAGS = ("thrust_n", "isp_s", "propellant_kg", "hold_sma_alt_km")
+
+
+def propulsion_from_args(args):
+    """A :class:`Propulsion` from the flags, or None when no thruster flag is given."""
+    from leonid_core.dynamics.propulsion import Propulsion
+    from leonid_core.timeutil import to_mjd
+
+    given = [f for f in _PROPULSION_FLAGS if getattr(args, f) is not None]
+    if not given and args.hold_until is None:
+        return None
+    missing = [f for f in _PROPULSION_FLAGS + ("mass_kg",) if getattr(args, f) is None]
+    if missing:
+        raise ValueError("propulsion needs " + ", ".join("--" + f.replace("_", "-") for f in missing))
+    return Propulsion(thrust_n=args.thrust_n, isp_s=args.isp_s, wet_mass_kg=args.mass_kg,
+                      propellant_kg=args.propellant_kg, hold_sma_alt_km=args.hold_sma_alt_km,
+                      hold_until_mjd=float(to_mjd(args.hold_until)) if args.hold_until else float("inf"),
+                      cb_tracks_mass=not args.cb_fixed)
+
+
+def propulsion_json(res, i: int = 0) -> dict:
+    """``delta_v_m_s``, ``propellant_used_kg``, ``hold_end_epoch`` of case ``i`` (null: still holding)."""
+    import numpy as np
+
+    from leonid_core.timeutil import mjd_to_iso
+
+    p = res.propulsion
+    end = float(p["hold_end_mjd"][i])
+    return {"delta_v_m_s": float(p["delta_v_m_s"][i]), "propellant_used_kg": float(p["propellant_used_kg"][i]),
+            "hold_end_epoch": mjd_to_iso(end) if np.isfinite(end) else None}
 
 
 def _space_weather(args):
@@ -69,8 +116,9 @@ def run(args) -> int:
                                           args.raan_deg, args.argp_deg)
     epoch = to_mjd(args.epoch)
     t0 = time.perf_counter()
+    propulsion = propulsion_from_args(args)
     res = propagate(el, epoch, args.cb, sw, max_days=args.days, threshold_km=args.threshold_km,
-                    record_history=bool(args.history_csv))
+                    record_history=bool(args.history_csv), propulsion=propulsion)
     runtime = time.perf_counter() - t0
     deorbit = res.deorbit_mjd[0]
     out = {
@@ -88,6 +136,9 @@ def run(args) -> int:
         "n_steps": res.n_steps,
         "runtime_s": runtime,
     }
+    if propulsion is not None:
+        out["cb_m2_per_kg_basis"] = "wet mass; C_B fixed" if args.cb_fixed else "wet mass; C_B = Cd A / m follows the mass"
+        out |= propulsion_json(res)
     if args.history_csv:
         import pandas as pd
 

@@ -134,6 +134,9 @@ class PropagationResult:
     n_steps: int
     n_density_calls: int
     history: dict | None = field(default=None)
+    #: with ``propulsion``: per-case ``delta_v_m_s``, ``propellant_used_kg``, ``final_mass_kg``,
+    #: ``hold_end_mjd`` (:meth:`leonid_core.dynamics.propulsion.HoldController.result`)
+    propulsion: dict | None = field(default=None)
 
     @property
     def lifetime_days(self) -> np.ndarray:
@@ -274,6 +277,7 @@ def propagate(
     density_model=density_kg_m3,
     omega_atm_rad_s: float = OMEGA_EARTH_RAD_S,
     short_period_radius: bool = True,
+    propulsion=None,
 ) -> PropagationResult:
     """Propagate N cases of mean elements until the mean SMA altitude crosses ``threshold_km``.
 
@@ -325,6 +329,10 @@ def propagate(
         the two SGP4 periodic terms that move the orbit-mean altitude (checked against
         python-sgp4 in the tests). ``False`` samples the mean orbit itself (as DSST's
         averaged drag does; used for the like-for-like Orekit comparison).
+    propulsion : leonid_core.dynamics.propulsion.Propulsion, optional
+        Hold a mean SMA altitude with a finite thruster until the propellant runs out or
+        its end date, then decay freely (control law: :mod:`leonid_core.dynamics.propulsion`);
+        ``cb_m2_per_kg`` is then the C_B at the wet mass.
     """
     sizes = [np.size(v) for v in (elements.a_km, elements.e, elements.inc_rad, elements.raan_rad,
                                   elements.argp_rad, cb_m2_per_kg, scale)]
@@ -350,6 +358,7 @@ def propagate(
         emax = float(np.max(e0))
         n_quadrature = 16 if emax < 0.02 else (32 if emax < 0.06 else 48)
 
+    control = None if propulsion is None else propulsion.controller(n_cases)
     rhs = _Rhs(space_weather, n_quadrature, density_model, omega_atm_rad_s, short_period_radius)
     src_step = float(getattr(space_weather, "max_step_days", np.inf))
     step_cap_days = min(max_step_days, src_step, max_days)
@@ -399,6 +408,8 @@ def propagate(
         y_new = rhs.rk4_rest(ta, ya, cba, ca, dt, k1)
         t_new = ta + dt
         n_steps += 1
+        if control is not None:
+            y_new[0] = control.after_step(active, ta, t_new, y_new[0])
 
         if not np.isfinite(y_new).all():
             bad = ~np.isfinite(y_new).all(axis=0)
@@ -425,6 +436,8 @@ def propagate(
             keep = ~ended
             active, t_new, y_new, cba = active[keep], t_new[keep], y_new[:, keep], cba[keep]
             ca = None if ca is None else ca[keep]
+        if control is not None:
+            cba = cb_scaled[active] * control.cb_factor(active)
         ta, ya = t_new, y_new
 
     history = None
@@ -444,6 +457,7 @@ def propagate(
         n_density_calls=rhs.n_density_calls,
         history=history,
         epoch_mjd=float(epoch_mjd),
+        propulsion=None if control is None else control.result(deorbit, final_t),
     )
 
 
