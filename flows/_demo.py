@@ -25,7 +25,8 @@ import pandas as pd
 from prefect import flow
 
 from flows.runtime import DirectExecutor, PrefectExecutor, default_task_runner
-from leonid_core.store.artefacts import ArtefactStore, RunCounter
+from leonid_core.store.artefact_store import ArtefactStore
+from leonid_core.store.steps import RunCounter
 from leonid_core.constants import J2, MU_EARTH_KM3_S2, R_EARTH_KM
 from tasks.artefact_tasks import publish_stage_counts, stage_task
 

@@ -6,7 +6,8 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.store.artefacts import ArtefactStore, RunCounter
+from leonid_core.store.artefact_store import ArtefactStore
+from leonid_core.store.steps import RunCounter
 
 
 def cb(executor, histories: str | None = None, artefacts: str | None = None, lead_days: float = 365.0,

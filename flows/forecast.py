@@ -9,7 +9,8 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.store.artefacts import ArtefactStore, RunCounter
+from leonid_core.store.artefact_store import ArtefactStore
+from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from tasks.forecast_tasks import forecast_object_step
 

@@ -3,7 +3,7 @@ backtest flow; no numerics here -- they build the items, map the cached steps, c
 
 Each ``*_stage`` function takes an executor (:class:`flows.runtime.PrefectExecutor` inside a
 flow, :class:`flows.runtime.DirectExecutor` for ``--no-prefect``), the artefact store and a
-:class:`leonid_core.store.artefacts.RunCounter`, and returns what the next stage needs.
+:class:`leonid_core.store.steps.RunCounter`, and returns what the next stage needs.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from flows.runtime import choose_batch_size
-from leonid_core.store.artefacts import file_fingerprint
+from leonid_core.store.keys import file_fingerprint
 from tasks import backtest_tasks as bt
 
 #: measured seconds of compute per object and stage on a 2-core box (used to size tasks so

@@ -34,13 +34,9 @@ from prefect import task
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import PrefectFuture, as_completed
 
-from leonid_core.store.artefacts import (
-    ArtefactStore,
-    RunCounter,
-    StepResult,
-    cached_step,
-    make_key,
-)
+from leonid_core.store.artefact_store import ArtefactStore
+from leonid_core.store.keys import make_key
+from leonid_core.store.steps import RunCounter, StepResult, cached_step
 
 __all__ = [
     "Progress",

@@ -19,61 +19,16 @@ numerics invalidates exactly the stages it affects.
 
 from __future__ import annotations
 
-import ast
-import hashlib
-import importlib
-import importlib.util
-import inspect
 from functools import lru_cache
 from pathlib import Path
 
 import pandas as pd
 
-from leonid_core.store.artefacts import ArtefactStore, file_fingerprint
+from leonid_core.store.artefact_store import ArtefactStore
+from leonid_core.store.code_versions import code_version
+from leonid_core.store.keys import file_fingerprint
 from leonid_core.backtest.predict import ObjectExcluded
 from tasks.artefact_tasks import stage_task
-
-
-def code_version(*modules: str) -> str:
-    """Short hash of the source of the named modules and of the leonid_core modules they
-    import, transitively (the stage's code version)."""
-    h = hashlib.sha256()
-    for name in leonid_core_closure(modules):
-        h.update(name.encode())
-        h.update(inspect.getsource(importlib.import_module(name)).encode())
-    return h.hexdigest()[:12]
-
-
-def leonid_core_closure(modules) -> list[str]:
-    """The named modules plus every ``leonid_core`` module they import (directly or not), sorted."""
-    seen: set[str] = set()
-    todo = list(modules)
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        seen.add(name)
-        tree = ast.parse(inspect.getsource(importlib.import_module(name)))
-        package = name.rpartition(".")[0]
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom):  # from .x import y / from leonid_core import x
-                base = importlib.util.resolve_name("." * node.level + (node.module or ""), package)
-                targets = [base] + [f"{base}.{a.name}" for a in node.names]
-            elif isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
-            else:
-                continue
-            for target in targets:
-                if target.startswith("leonid_core.") and _is_module(target):
-                    todo.append(target)
-    return sorted(seen)
-
-
-def _is_module(name: str) -> bool:
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ModuleNotFoundError, ValueError):  # a name imported from a module, not a module
-        return False
 
 
 # each stage's entry modules; what they import is included by code_version

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import pandas as pd
 
-from leonid_core.store.artefacts import ArtefactStore
+from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.operations.lifetime_forecast import ForecastNotPossible
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError
 from tasks.artefact_tasks import stage_task
-from tasks.backtest_tasks import _history, code_version
+from leonid_core.store.code_versions import code_version
+from tasks.backtest_tasks import _history
 
 FORECAST_VERSION = code_version("leonid_core.operations.lifetime_forecast")  # and every leonid_core module it imports
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from leonid_core.store.artefacts import ArtefactStore
+from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.io.atomic import atomic_write_parquet, atomic_write_text
 
 SUMMARY_FIELDS = ("scenario", "dispersion", "cases", "n_objects", "median_crps_days", "median_crps_pct",

@@ -18,16 +18,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core.store.artefacts import (
-    ArtefactNotFoundError,
-    ArtefactStore,
-    CredentialInParamsError,
-    RunCounter,
-    StepResult,
-    cached_step,
-    canonical_json,
-    make_key,
-)
+from leonid_core.store.artefact_store import ArtefactNotFoundError, ArtefactStore
+from leonid_core.store.keys import CredentialInParamsError, canonical_json, make_key
+from leonid_core.store.steps import RunCounter, StepResult, cached_step
 
 UP = "0123456789abcdef"
 
@@ -192,7 +185,7 @@ def test_killed_writer_leaves_only_an_ignored_temp_dir_that_is_cleaned(tmp_path)
     # a real crash: the writing process is SIGKILLed after writing one file
     script = textwrap.dedent(f"""
         import os, signal, pandas as pd
-        from leonid_core.store.artefacts import ArtefactStore
+        from leonid_core.store.artefact_store import ArtefactStore
         store = ArtefactStore({str(tmp_path)!r})
         with store.writer("propagate", "00000000000000aa") as w:
             w.write_table("cases", pd.DataFrame({{"x": range(1000)}}))
@@ -480,7 +473,7 @@ def test_run_summary_is_written_atomically_per_run(tmp_path):
 def test_stage_code_versions_cover_imported_numerics():
     """A stage's code version hashes every leonid_core module its named modules import, so
     editing e.g. the compiled right-hand side invalidates the propagate artefacts."""
-    from tasks.backtest_tasks import leonid_core_closure
+    from leonid_core.store.code_versions import leonid_core_closure
 
     closure = leonid_core_closure(["leonid_core.dynamics.propagator"])
     assert {"leonid_core.dynamics.orbit_average", "leonid_core.dynamics.atmosphere", "leonid_core.dynamics.geodesy",

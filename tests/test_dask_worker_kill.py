@@ -72,7 +72,7 @@ def test_flow_survives_a_killed_dask_worker(tmp_path, prefect_api):
 
     from flows import runtime
     from flows._demo import demo, demo_flow
-    from leonid_core.store.artefacts import ArtefactStore
+    from leonid_core.store.artefact_store import ArtefactStore
 
     altitudes = [300.0 + 50.0 * i for i in range(8)]
     art = tmp_path / "art"

@@ -156,7 +156,7 @@ def test_serve_and_trigger_through_a_real_prefect_server(tmp_path):
         assert run["parameters"]["altitudes_km"] == [400, 450, 500, 550]
 
         # the run's artefacts are in the store given to `leonid serve`
-        from leonid_core.store.artefacts import ArtefactStore
+        from leonid_core.store.artefact_store import ArtefactStore
 
         store = ArtefactStore(art)
         assert len(store.keys("demo-orbit")) == 4 and len(store.keys("demo-total")) == 1

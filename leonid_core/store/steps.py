@@ -1,0 +1,175 @@
+"""Cached stage steps and run counts (Prefect-free).
+
+Run summaries
+-------------
+:class:`RunCounter` counts per stage how many artefacts were computed and how many
+reused, and records excluded items with their reason; ``summary()`` returns
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from leonid_core.store.artefact_store import ArtefactStore
+from leonid_core.store.keys import canonical, canonical_upstream, make_key
+
+__all__ = ["RunCounter", "StepResult", "cached_step"]
+
+
+@dataclasses.dataclass(frozen=True)
+class StepResult:
+    """Outcome of one cached stage step (small and picklable: what tasks return).
+
+    ``status``: ``"computed"`` (this call wrote the artefact), ``"reused"`` (it existed,
+    or a concurrent writer committed it first) or ``"excluded"`` (a domain error for this
+    item: ``key`` is the key that would have been written, ``reason`` says why).
+    ``item``: an optional label (e.g. the NORAD id) for reports.
+    """
+
+    stage: str
+    key: str
+    status: str
+    item: str | None = None
+    reason: str | None = None
+    seconds: float = 0.0
+
+    @property
+    def computed(self) -> bool:
+        return self.status == "computed"
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("computed", "reused")
+
+
+class RunCounter:
+    """Per-stage computed / reused counts of one run, plus excluded items (thread-safe).
+
+    >>> c = RunCounter(); c.add(StepResult("cb", "0123456789abcdef", "reused"))
+    >>> c.summary()["stages"]
+    {'cb': {'computed': 0, 'reused': 1}}
+    """
+
+    def __init__(self, stages: list[str] | tuple[str, ...] = ()):
+        self._counts: dict[str, dict[str, int]] = {s: {"computed": 0, "reused": 0} for s in stages}
+        self._excluded: list[dict[str, Any]] = []
+        self._lock = threading.Lock()
+
+    def record(self, stage: str, computed: bool) -> None:
+        """Count one artefact of ``stage`` as computed (True) or reused (False)."""
+        with self._lock:
+            c = self._counts.setdefault(stage, {"computed": 0, "reused": 0})
+            c["computed" if computed else "reused"] += 1
+
+    def exclude(self, stage: str, item: str | None, reason: str) -> None:
+        """Record an item excluded from ``stage`` with the reason."""
+        with self._lock:
+            self._counts.setdefault(stage, {"computed": 0, "reused": 0})
+            self._excluded.append({"stage": stage, "item": item, "reason": reason})
+
+    def add(self, result: StepResult) -> StepResult:
+        """Record a :class:`StepResult` (computed, reused or excluded); returns it."""
+        if result.status == "excluded":
+            self.exclude(result.stage, result.item, result.reason or "")
+        else:
+            self.record(result.stage, result.status == "computed")
+        return result
+
+    def add_all(self, results) -> list[StepResult]:
+        return [self.add(r) for r in results]
+
+    def computed(self, stage: str) -> int:
+        return self._counts.get(stage, {}).get("computed", 0)
+
+    def reused(self, stage: str) -> int:
+        return self._counts.get(stage, {}).get("reused", 0)
+
+    @property
+    def excluded(self) -> list[dict[str, Any]]:
+        with self._lock:
+            return list(self._excluded)
+
+    def merge(self, other: RunCounter) -> None:
+        """Add another counter's counts and exclusions into this one."""
+        for stage, c in other._counts.items():
+            with self._lock:
+                mine = self._counts.setdefault(stage, {"computed": 0, "reused": 0})
+                mine["computed"] += c["computed"]
+                mine["reused"] += c["reused"]
+        with self._lock:
+            self._excluded.extend(other.excluded)
+
+    def summary(self) -> dict[str, Any]:
+        """``{"stages": {stage: {"computed": n, "reused": m}}, "excluded": [...]}``
+        (stages in first-seen order; ``excluded`` entries: stage, item, reason)."""
+        with self._lock:
+            return {"stages": {s: dict(c) for s, c in self._counts.items()},
+                    "excluded": list(self._excluded)}
+
+
+def cached_step(
+    store: ArtefactStore,
+    stage: str,
+    params: Mapping[str, Any],
+    code_version: str,
+    upstream: Mapping[str, str | list[str]] | None,
+    compute: Callable[[], Mapping[str, Any]],
+    *,
+    item: str | None = None,
+    exclude_on: tuple[type[BaseException], ...] = (),
+    extra_meta: Mapping[str, Any] | None = None,
+) -> StepResult:
+    """Reuse artefact ``stage/key`` if committed, else compute, write and commit it.
+
+    ``compute()`` returns a mapping file name -> DataFrame (written as Parquet) or a
+    JSON-able object; it is called only when the artefact does not exist. Exceptions
+    of the types in ``exclude_on`` (deterministic domain errors for this item) are
+    turned into an ``excluded`` :class:`StepResult` carrying the message, and the
+    exclusion itself is committed as the artefact (``meta.json`` with ``excluded``: the
+    reason), so a rerun with the same inputs and code reports it again without
+    recomputing; changed code or inputs give a new key and are tried afresh. Every other
+    exception propagates (and nothing is committed).
+    """
+    key = make_key(stage, params, code_version, upstream)
+    if store.exists(stage, key):
+        reason = store.read_meta(stage, key).get("excluded")
+        if reason:
+            return StepResult(stage, key, "excluded", item, reason)
+        return StepResult(stage, key, "reused", item)
+    t0 = time.perf_counter()
+    try:
+        outputs = compute()
+    except exclude_on as exc:  # type: ignore[misc]
+        reason = f"{type(exc).__name__}: {exc}"
+        meta = {"params": canonical(dict(params), "params"), "code_version": code_version,
+                "upstream": canonical_upstream(upstream), "item": item, "excluded": reason}
+        with store.writer(stage, key, meta):
+            pass
+        return StepResult(stage, key, "excluded", item, reason, time.perf_counter() - t0)
+    if not isinstance(outputs, Mapping):
+        raise TypeError(f"stage {stage!r}: compute() must return a mapping name -> DataFrame/JSON, "
+                        f"got {type(outputs).__qualname__}")
+    from leonid_core import __version__ as leonid_version
+
+    meta = {
+        "params": canonical(dict(params), "params"),
+        "code_version": code_version,
+        "upstream": canonical_upstream(upstream),
+        "leonid_version": leonid_version,
+        "item": item,
+        "compute_seconds": round(time.perf_counter() - t0, 6),
+    }
+    if extra_meta:
+        for k in extra_meta:
+            if k in meta or k in ("stage", "key", "files"):
+                raise ValueError(f"extra_meta may not override {k!r}")
+        meta.update(extra_meta)
+    with store.writer(stage, key, meta) as w:
+        for name, value in outputs.items():
+            w.write(name, value)
+    status = "computed" if w.won else "reused"
+    return StepResult(stage, key, status, item, None, time.perf_counter() - t0)
