@@ -55,6 +55,11 @@ from typing import Any
 DASK_ADDRESS_ENV = "LEONID_DASK_ADDRESS"
 RUNNER_ENV = "LEONID_RUNNER"
 WORKERS_ENV = "LEONID_WORKERS"
+DASHBOARD_ENV = "LEONID_DASK_DASHBOARD"
+#: The local Dask cluster's dashboard listens on the loopback interface only, unless
+#: ``$LEONID_DASK_DASHBOARD`` asks otherwise (``HOST:PORT``, ``:PORT`` for every interface, or
+#: ``off``).
+DEFAULT_DASHBOARD_ADDRESS = "127.0.0.1:8787"
 RUNNER_KINDS = ("dask", "thread", "none")
 
 
@@ -134,7 +139,8 @@ def prefect_api(*, startup_timeout_s: float = 60.0) -> Iterator[str]:
     Uses the configured API if any. Otherwise starts one temporary local server
     (Prefect's ephemeral-mode server, database under PREFECT_HOME), exports its URL in
     ``PREFECT_API_URL`` for the block (worker processes inherit it), and on exit drains
-    the log/event queues and stops it.
+    the log/event queues and stops it. A watchdog process (:mod:`flows.watchdog`) stops the
+    server if this process dies without cleanup (SIGKILL).
     """
     url = configured_api_url()
     if url:
@@ -144,8 +150,29 @@ def prefect_api(*, startup_timeout_s: float = 60.0) -> Iterator[str]:
     import prefect.settings as ps
     from prefect.server.api.server import SubprocessASGIServer
 
-    server = SubprocessASGIServer()
-    server.start(timeout=int(startup_timeout_s))
+    from flows.watchdog import guard
+
+    watchdogs = []
+
+    class GuardedServer(SubprocessASGIServer):
+        """Prefect's temporary server with a watchdog per started server process, from the
+        moment it is spawned: the server dies with this process, even on SIGKILL."""
+
+        def _run_uvicorn_command(self):
+            proc = super()._run_uvicorn_command()
+            watchdogs.append(guard(proc.pid))
+            return proc
+
+    server = GuardedServer()
+    try:
+        server.start(timeout=int(startup_timeout_s))
+        if not watchdogs:  # an instance Prefect had created for the same port: guard it now
+            watchdogs.append(guard(server.server_process.pid))
+    except BaseException:
+        for w in watchdogs:
+            w.stop()
+        server.stop()
+        raise
     previous = os.environ.get("PREFECT_API_URL")
     os.environ["PREFECT_API_URL"] = server.api_url
     try:
@@ -159,6 +186,8 @@ def prefect_api(*, startup_timeout_s: float = 60.0) -> Iterator[str]:
             os.environ.pop("PREFECT_API_URL", None)
         else:
             os.environ["PREFECT_API_URL"] = previous
+        for w in watchdogs:
+            w.stop()
         server.stop()
 
 
@@ -191,14 +220,15 @@ def resolve_dask_address(dask_address: str | None = None) -> str | None:
 
 def make_task_runner(kind: str = "dask", dask_address: str | None = None,
                      n_workers: int | None = None, threads_per_worker: int = 1, *,
-                     dashboard_address: str | None = ":8787", **cluster_kwargs: Any):
+                     dashboard_address: str | None = "default", **cluster_kwargs: Any):
     """A Prefect task runner.
 
     ``kind="dask"``: ``DaskTaskRunner`` -- connected to ``dask_address`` (or
     ``$LEONID_DASK_ADDRESS``) when given, else creating a ``distributed.LocalCluster``
     with ``n_workers`` worker processes (default: CPU count), ``threads_per_worker``
     threads each (1: the numerics are single-threaded numpy/pymsis), ``dashboard_address``
-    (None disables the dashboard) and further ``cluster_kwargs``. The cluster lives for
+    (None disables the dashboard; ``"default"``: :func:`dashboard_address_from_env`, i.e.
+    127.0.0.1:8787 unless ``$LEONID_DASK_DASHBOARD`` says otherwise) and further ``cluster_kwargs``. The cluster lives for
     one flow run. Remote workers must reach the same Prefect API (``PREFECT_API_URL``)
     and the same artefact directory (a shared filesystem).
     ``kind="thread"``: ``ThreadPoolTaskRunner(max_workers=n_workers)``.
@@ -223,10 +253,22 @@ def make_task_runner(kind: str = "dask", dask_address: str | None = None,
             raise ValueError("n_workers/cluster options apply to a local cluster, not to "
                              f"an existing scheduler at {address}")
         return DaskTaskRunner(address=address)
+    if dashboard_address == "default":
+        dashboard_address = dashboard_address_from_env()
     kwargs = {"n_workers": n_workers or os.cpu_count() or 1, "threads_per_worker": threads_per_worker,
                   "processes": True, "dashboard_address": dashboard_address}
     kwargs.update(cluster_kwargs)
     return DaskTaskRunner(cluster_class="distributed.LocalCluster", cluster_kwargs=kwargs)
+
+
+def dashboard_address_from_env() -> str | None:
+    """The local cluster's dashboard address: ``$LEONID_DASK_DASHBOARD`` (``off``/``none``/empty
+    disables it) or :data:`DEFAULT_DASHBOARD_ADDRESS` (loopback only)."""
+    value = os.environ.get(DASHBOARD_ENV)
+    if value is None:
+        return DEFAULT_DASHBOARD_ADDRESS
+    value = value.strip()
+    return None if value.lower() in ("", "off", "none", "0") else value
 
 
 def default_task_runner():

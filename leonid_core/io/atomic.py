@@ -1,5 +1,11 @@
 """Atomic file writes (temporary file in the same folder + ``os.replace``): a reader or a
-crash never leaves a half-written file under the final name."""
+crash never leaves a half-written file under the final name.
+
+The temporary file is created by :func:`tempfile.mkstemp`, which makes it mode 0600; it is
+given the mode an ordinary ``open(path, "w")`` would create (0666 minus the umask, i.e.
+0644 under the usual umask 022) before it is moved into place, so outputs are readable
+like any other file the user writes (:func:`new_file_mode`, :func:`make_temp_file`).
+"""
 
 from __future__ import annotations
 
@@ -9,11 +15,43 @@ import tempfile
 from pathlib import Path
 
 
+def _current_umask() -> int:
+    try:  # Linux: read it without changing it (os.umask is process-wide and racy with threads)
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
+def new_file_mode() -> int:
+    """Permission bits of a newly created ordinary file: 0o666 & ~umask (0o644 for umask 022)."""
+    return 0o666 & ~_current_umask()
+
+
+def make_temp_file(target: Path, suffix: str = ".tmp") -> tuple[int, str]:
+    """``mkstemp`` next to ``target`` (hidden name), chmod'ed to :func:`new_file_mode`:
+    ``(fd, path)``."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+    try:
+        os.fchmod(fd, new_file_mode())
+    except BaseException:
+        os.close(fd)
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return fd, tmp
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (fsync'd; the folder is created if needed)."""
+    """Write ``data`` to ``path`` atomically (fsync'd; the folder is created if needed;
+    mode :func:`new_file_mode`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = make_temp_file(path)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import logging
 import os
-import tempfile
 import time
 import urllib.parse
 import urllib.request
 from pathlib import Path
 from typing import Callable
 
+from leonid_core.io.atomic import make_temp_file
 from leonid_core.io.cache import cache_dir
 from leonid_core.spaceweather.history import (
     SpaceWeatherHistory,
@@ -98,7 +98,7 @@ def download_space_weather(
     d.mkdir(parents=True, exist_ok=True)
     open_url = opener if opener is not None else (lambda u: urllib.request.urlopen(u, timeout=_DOWNLOAD_TIMEOUT_S))
     log.info("space weather: downloading %s -> %s", url, target)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=d)
+    fd, tmp_name = make_temp_file(target, ".part")
     tmp = Path(tmp_name)
     try:
         with os.fdopen(fd, "wb") as out:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +39,7 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
-from leonid_core.io.atomic import atomic_write_bytes
+from leonid_core.io.atomic import atomic_write_bytes, make_temp_file
 from leonid_core.elements.history import parse_history_file
 from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
 from leonid_core.elements.tidy import TIDY_COLUMNS, empty_tidy_table, split_by_object
@@ -120,7 +119,7 @@ def write_object(store_dir: str | Path, norad_id: int, df: pd.DataFrame) -> Path
     table = pa.Table.from_pandas(body, schema=TIDY_SCHEMA, preserve_index=False)
     final = _partition_dir(store, norad_id) / _PART_FILE
     final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{_PART_FILE}.", suffix=".tmp", dir=final.parent)
+    fd, tmp = make_temp_file(final)
     os.close(fd)
     try:
         pq.write_table(table, tmp, compression="zstd")
