@@ -19,6 +19,8 @@ numerics invalidates exactly the stages it affects.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
@@ -28,7 +30,7 @@ from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.code_versions import code_version
 from leonid_core.store.keys import file_fingerprint
 from leonid_core.backtest.predict import ObjectExcluded
-from tasks.artefact_tasks import stage_task
+from tasks.artefact_tasks import is_transient_error, stage_task
 
 
 # each stage's entry modules; what they import is included by code_version
@@ -66,13 +68,33 @@ def split_sw(sw: dict) -> tuple[dict, dict]:
 
 
 # --------------------------------------------------------------------------- stages
+@contextmanager
+def excluding(norad_id: int, what: str) -> Iterator[None]:
+    """An object whose ingest or set-up fails is an exclusion with its reason (the run goes
+    on with the other objects), not a failed stage: any error of this object's own data or
+    numerics becomes :class:`ObjectExcluded` naming the error. Transient errors (timeouts,
+    dropped connections, busy I/O: :func:`tasks.artefact_tasks.is_transient_error`) and
+    MemoryError stay failures, so they are retried and never cached as an exclusion."""
+    try:
+        yield
+    except ObjectExcluded:
+        raise
+    except MemoryError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - every other error is this object's problem
+        if is_transient_error(exc):
+            raise
+        raise ObjectExcluded(norad_id, f"{what} failed: {type(exc).__name__}: {exc}") from exc
+
+
 @stage_task("ingest", code_version=INGEST_VERSION, exclude_on=(ObjectExcluded,))
 def ingest_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Parse one history file (params: norad_id, format, sha of the content; input: path)."""
     from leonid_core.elements.history import parse_history_file
 
     nid = int(params["norad_id"])
-    df, report = parse_history_file(params["path"], params["format"], expected_norad_id=nid)
+    with excluding(nid, "ingest"):
+        df, report = parse_history_file(params["path"], params["format"], expected_norad_id=nid)
     if len(df) == 0:
         raise ObjectExcluded(nid, f"no valid element sets in {params['path']} ({report.summary(5)})")
     return {"tle": df, "report": report.to_dict(max_entries=200)}
@@ -86,9 +108,10 @@ def prepare_cb(store: ArtefactStore, params: dict, upstream: dict) -> dict:
 
     table = store.read_table("ingest", upstream["ingest"], "tle")
     sw = HistoricalSpaceWeather(_history(params["space_weather_file"]))
-    setup = prepare_object(int(params["norad_id"]), table, params.get("decay_mjd"), sw,
-                           lead_days=float(params["lead_days"]))
-    meta, tables = setup_to_artefact(setup)
+    nid = int(params["norad_id"])
+    with excluding(nid, "set-up"):
+        setup = prepare_object(nid, table, params.get("decay_mjd"), sw, lead_days=float(params["lead_days"]))
+        meta, tables = setup_to_artefact(setup)
     return {"setup": meta, **tables}
 
 
