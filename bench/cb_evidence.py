@@ -59,9 +59,10 @@ def _init_worker(sw_file, path="sgp4"):
     from leonid_core.drag.estimation import CbPairConfig
 
     _CFG = CbPairConfig(path=path)
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather, load_space_weather
+    from leonid_core.io.spaceweather_files import latest_history
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
-    _SW = HistoricalSpaceWeather(load_space_weather(sw_file) if sw_file else None)
+    _SW = HistoricalSpaceWeather(latest_history(sw_file))
 
 
 def _history_path(root: Path, norad_id: int, fmt: str) -> Path:

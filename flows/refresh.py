@@ -8,7 +8,7 @@ from flows.runtime import default_task_runner
 
 
 def refresh_space_weather(url: str | None = None, cache_dir: str | None = None, max_age_days: float = 1.0) -> dict:
-    from leonid_core.spaceweather.history import load_space_weather
+    from leonid_core.spaceweather.celestrak_format import load_space_weather
     from leonid_core.io.spaceweather_files import CELESTRAK_SW_URL, download_space_weather
 
     path = download_space_weather(url or CELESTRAK_SW_URL, cache_dir, max_age_days=max_age_days)
@@ -17,8 +17,7 @@ def refresh_space_weather(url: str | None = None, cache_dir: str | None = None, 
 
 
 def refresh_msfc(cache_dir: str | None = None, until: str | None = None) -> dict:
-    from leonid_core.spaceweather.msfc import load_archive
-    from leonid_core.io.msfc_files import update_cache
+    from leonid_core.io.msfc_files import load_archive, update_cache
 
     archive = load_archive()
     upd = update_cache(archive, until=until, cache_dir=cache_dir)

@@ -42,15 +42,15 @@ SCORE_VERSION = code_version("leonid_core.backtest.report")
 
 # --------------------------------------------------------------------------- inputs
 def space_weather_file() -> Path:
-    """The space-weather file with the newest observed data (cached download or packaged)."""
-    from leonid_core.io.spaceweather_files import latest_history_file
+    """The space-weather file of the one rule (:func:`leonid_core.io.spaceweather_files.space_weather_file`)."""
+    from leonid_core.io.spaceweather_files import space_weather_file as choose
 
-    return latest_history_file()
+    return choose()
 
 
 @lru_cache(maxsize=4)
 def _history(path: str):
-    from leonid_core.spaceweather.history import load_space_weather
+    from leonid_core.spaceweather.celestrak_format import load_space_weather
 
     return load_space_weather(path)
 
@@ -127,10 +127,12 @@ def load_setup(store: ArtefactStore, key: str):
 def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """All dispersed cases of one object for one scenario (upstream: cb) -> predictions."""
     from leonid_core.backtest.predict import predict_object
+    from leonid_core.io.msfc_files import default_archive
 
     setup = load_setup(store, upstream["cb"])
     out = predict_object(setup, params["scenario"], float(params["dispersion"]), int(params["cases"]),
                          _history(params["space_weather_file"]),
+                         archive=default_archive() if params["scenario"] == "predictive" else None,
                          lookback_days=float(params["lookback_days"]))
     return {"predictions": out.predictions, "cb": {**out.cb.to_dict(), "space_weather": out.space_weather}}
 

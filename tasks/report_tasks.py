@@ -131,7 +131,10 @@ def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str,
 
     setup = load_setup(store, cb_key)
     hist = _history(space_weather_file)
-    p = predict_object(setup, scenario, dispersion, cases, hist, lookback_days=lookback_days, record_history=True)
+    from leonid_core.io.msfc_files import default_archive
+
+    p = predict_object(setup, scenario, dispersion, cases, hist, lookback_days=lookback_days, record_history=True,
+                       archive=default_archive() if scenario == "predictive" else None)
     sets = setup.inst_to_truth.sets
     sets = sets[sets["epoch_mjd"] >= setup.start_mjd - 30]
     t0, t1 = setup.start_mjd - 5, setup.truth_mjd + 60

@@ -310,7 +310,8 @@ def test_input_errors_name_the_object(excerpt):
 
 def test_real_excerpt_gives_plausible_cb():
     from leonid_core.drag.filtering import estimate_cb
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather, load_space_weather
+    from leonid_core.spaceweather.celestrak_format import load_space_weather
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
     from leonid_core.elements.history import parse_history_file
 
     df, report = parse_history_file(DATA / "43155_excerpt.tle", "3le")

@@ -14,6 +14,7 @@ from leonid_core.spaceweather import solar_forecast as forecast
 from leonid_core.spaceweather import forecast_scoring
 
 from leonid_core.spaceweather import msfc
+from leonid_core.io import msfc_files as msfc_io
 
 from leonid_core.plotting import forecast as plotting_forecast
 
@@ -310,7 +311,7 @@ def test_floor_and_previous_day_flux(hist, may2010):
 
 
 def test_contemporary_forecast_with_a_given_archive(hist):
-    arch = msfc.load_archive([DATA])
+    arch = msfc_io.load_archive([DATA])
     src = forecast.contemporary_forecast("2010-06-15", np.zeros(1), archive=arch, history=hist)
     assert src.issue.name == "may2010f10.txt"
 
@@ -347,7 +348,7 @@ def test_scoring_against_known_truth(may2010, tmp_path):
 def test_scoring_real_issues_with_the_real_record(observed_monthly):
     months, means = observed_monthly
     m, s = forecast_scoring.observed_smoothed_from_monthly(months, means)
-    arch = msfc.load_archive(include_cache=False)
+    arch = msfc_io.load_archive(include_cache=False)
     table = forecast_scoring.score_issues(arch, m, s)
     summ = forecast_scoring.summarise_by_lead(table).set_index("lead_months")
     # the first row (month M-6) is nearly known when issued; errors grow with lead
@@ -358,7 +359,7 @@ def test_scoring_real_issues_with_the_real_record(observed_monthly):
 
 # ---------------------------------------------------------------- figures and CLI
 def test_figures_are_written(tmp_path, may2010):
-    arch = msfc.load_archive([DATA])
+    arch = msfc_io.load_archive([DATA])
     dates = np.arange(np.datetime64("2009-01-01"), np.datetime64("2012-01-01"))
     p = plotting_forecast.plot_msfc_archive(arch, tmp_path / "f6.png", dates, 80 + 0 * dates.astype(float))
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 20_000

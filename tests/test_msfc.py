@@ -21,7 +21,7 @@ DATA = Path(__file__).parent / "data" / "msfc"
 
 @pytest.fixture(scope="module")
 def shipped():
-    return msfc.load_archive(include_cache=False)
+    return msfc_io.load_archive(include_cache=False)
 
 
 def _raw_rows(path: Path) -> list[str]:
@@ -47,8 +47,8 @@ def test_every_shipped_issue_parses(shipped):
 
 def test_default_archive_is_parsed_once_and_read_only(monkeypatch, tmp_path):
     monkeypatch.setenv("LEONID_CACHE", str(tmp_path))  # empty cache: packaged issues only
-    a = msfc.default_archive()
-    assert a is msfc.default_archive() and len(a) == 325
+    a = msfc_io.default_archive()
+    assert a is msfc_io.default_archive() and len(a) == 325
     with pytest.raises(ValueError, match="read-only"):
         a.issues[0].f107_p50[0] = 1.0
 
@@ -138,7 +138,7 @@ def test_archive_from_folders_counts_skips_and_duplicates(tmp_path):
         shutil.copy(DATA / n, a / n)
     shutil.copy(DATA / "may2010f10.txt", b / "may2010f10.txt")  # identical copy
     (b / "may2010ssn.txt").write_text("sunspot table")
-    arch = msfc.load_archive([a, b])
+    arch = msfc_io.load_archive([a, b])
     assert [str(m) for m in arch.issue_months] == ["2010-05", "2019-05", "2023-09"]
     assert arch.quirks["duplicate_issue_files"] == 1 and arch.quirks["skipped_files"] == 1
     assert arch.skipped_files[0].endswith("may2010ssn.txt")
@@ -146,7 +146,7 @@ def test_archive_from_folders_counts_skips_and_duplicates(tmp_path):
     txt = (DATA / "may2010f10.txt").read_text().replace("  89.7  ", "  89.8  ", 1)
     (b / "may2010f10.txt").write_text(txt)
     with pytest.raises(MsfcFormatError, match="differs from"):
-        msfc.load_archive([a, b])
+        msfc_io.load_archive([a, b])
 
 
 # ---------------------------------------------------------------- publication and selection
@@ -222,7 +222,7 @@ def test_fetch_validates_and_writes_atomically(tmp_path):
     assert any("not a valid" in a and "unexpected text" in a for a in res.attempts)
     assert any("expected issue month - 6" in a for a in res.attempts)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sep2023f10-prd.txt"]  # no temporary left
-    assert msfc.load_archive([tmp_path]).issues[0].name == "sep2023f10-prd.txt"
+    assert msfc_io.load_archive([tmp_path]).issues[0].name == "sep2023f10-prd.txt"
     missing = msfc_io.fetch_issue("2023-10", cache_dir=tmp_path, opener=web)
     assert missing.path is None and len(missing.attempts) == len(msfc_io.candidate_urls("2023-10"))
 
@@ -238,7 +238,7 @@ def test_write_atomic_keeps_old_file_on_failure(tmp_path, monkeypatch):
 
     monkeypatch.setattr(atomicio.os, "replace", boom)
     with pytest.raises(OSError, match="disk full"):
-        msfc_io.write_atomic(p, b"new")
+        atomicio.atomic_write_bytes(p, b"new")
     assert p.read_bytes() == b"old" and [q.name for q in tmp_path.iterdir()] == ["x.txt"]
 
 
@@ -246,16 +246,16 @@ def test_update_cache_fetches_months_after_the_archive(tmp_path):
     src = tmp_path / "pkg"
     src.mkdir()
     shutil.copy(DATA / "may2010f10.txt", src)
-    arch = msfc.load_archive([src])
+    arch = msfc_io.load_archive([src])
     # June 2010 is served under the May folder, July not at all (not yet released)
-    jun = (msfc.packaged_archive_dir() / "jun2010f10.txt").read_bytes()
+    jun = (msfc_io.packaged_archive_dir() / "jun2010f10.txt").read_bytes()
     web = FakeWeb({"https://www.nasa.gov/wp-content/uploads/2010/05/jun2010f10-prd.txt": jun})
     cache = tmp_path / "cache"
     res = msfc_io.update_cache(arch, until="2010-07", cache_dir=cache, opener=web)
     assert [str(r.issue_month) for r in res.downloaded] == ["2010-06"]
     assert [str(r.issue_month) for r in res.missing] == ["2010-07"]
     assert (cache / "jun2010f10.txt").is_file()  # stored under the canonical name
-    merged = msfc.load_archive([src, cache])
+    merged = msfc_io.load_archive([src, cache])
     assert [str(m) for m in merged.issue_months] == ["2010-05", "2010-06"]
     assert msfc.select_issue(merged, "2010-07-02").name == "jun2010f10.txt"
 

@@ -14,13 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from leonid_core.spaceweather import history as sw
 from leonid_core.io import spaceweather_files as swio
-from leonid_core.spaceweather.history import (
-    HistoricalSpaceWeather,
-    SpaceWeatherHistory,
-    load_space_weather,
-)
+from leonid_core.spaceweather.celestrak_format import load_space_weather
+from leonid_core.spaceweather.history import HistoricalSpaceWeather, SpaceWeatherHistory
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError, SpaceWeatherSource
 from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso
 
@@ -296,10 +292,10 @@ def test_full_packaged_files_coverage(ct_txt_full, agi_full, ct_csv_full):
     assert n_int > 0 and ct_csv_full.n_observed == n_obs + n_int
 
 
-def test_default_history_is_the_newest_packaged():
-    paths = sw.packaged_space_weather_files()
+def test_default_history_is_the_newest_packaged(tmp_path):
+    paths = swio.packaged_space_weather_files()
     assert paths, "no packaged space-weather file"
-    default = sw.load_default_history()
+    default = swio.latest_history(cache_dir=tmp_path / "empty-cache")
     lasts = [load_space_weather(p).last_observed_date for p in paths]
     assert default.last_observed_date == max(lasts)
     assert str(paths[int(np.argmax(lasts))]) in default.source

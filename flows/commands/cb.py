@@ -3,7 +3,8 @@
     leonid cb --history 43155.tle --at 2024-03-01 --lookback-days 30 --json
 
 Only element sets with epoch <= ``--at`` are read (the estimate never sees later data).
-Space weather: the observed history (newest packaged file, or ``--space-weather-file``);
+Space weather: the observed history (``--space-weather-file``, else the newest observed of the cached
+downloads and packaged files: :func:`leonid_core.io.spaceweather_files.space_weather_file`);
 a date outside its coverage is an error, never a fallback.
 Exit status: 0 converged, 3 estimate not converged (the JSON says why), 1 error.
 """
@@ -63,7 +64,8 @@ def _read_history(path: str, fmt: str, norad: int | None):
 def run(args) -> int:
     import numpy as np
 
-    from leonid_core.spaceweather import history as spaceweather
+    from leonid_core.io.spaceweather_files import latest_history
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
     from leonid_core.drag.estimation import instantaneous_cb_from_frame
     from leonid_core.drag.filtering import estimate_cb
     from leonid_core.timeutil import mjd_to_iso, to_mjd
@@ -80,9 +82,8 @@ def run(args) -> int:
     df = df[df["epoch_mjd"] <= at]
     if len(df) < 2:
         raise ValueError(f"{args.history}: fewer than 2 element sets at or before {mjd_to_iso(at)}")
-    history = (spaceweather.load_space_weather(args.space_weather_file) if args.space_weather_file
-               else spaceweather.load_default_history())
-    sw = spaceweather.HistoricalSpaceWeather(history)
+    history = latest_history(args.space_weather_file)
+    sw = HistoricalSpaceWeather(history)
     inst = instantaneous_cb_from_frame(df, sw)
     est = estimate_cb(inst, at_mjd=at, lookback_days=lookback)
     out = est.to_dict()

@@ -27,7 +27,7 @@ def register(sub) -> None:
     p.add_argument("--days", type=float, default=50 * 365.25, help="maximum duration [days]")
     p.add_argument("--threshold-km", type=float, default=300.0, help="deorbit mean SMA altitude [km]")
     p.add_argument("--space-weather", choices=["constant", "historical"], default="constant",
-                   help="constant (--f107/--ap) or the observed history (newest packaged file)")
+                   help="constant (--f107/--ap) or the observed history (--space-weather-file, else the newest observed of cached and packaged files)")
     p.add_argument("--f107", type=float, default=150.0, help="constant F10.7 (daily and 81-day) [sfu]")
     p.add_argument("--ap", type=float, default=4.0, help="constant Ap")
     p.add_argument("--space-weather-file", default=None, help="space-weather file for 'historical'")
@@ -88,11 +88,10 @@ def _space_weather(args):
 
     if args.space_weather == "constant":
         return ConstantSpaceWeather(args.f107, args.ap)
-    from leonid_core.spaceweather import history as spaceweather
+    from leonid_core.io.spaceweather_files import latest_history
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
-    history = (spaceweather.load_space_weather(args.space_weather_file) if args.space_weather_file
-               else spaceweather.load_default_history())
-    return spaceweather.HistoricalSpaceWeather(history)
+    return HistoricalSpaceWeather(latest_history(args.space_weather_file))
 
 
 def run(args) -> int:

@@ -31,12 +31,15 @@ def register(subparsers) -> None:
     )
     p.add_argument("--archive-dir", action="append", help="MSFC issue folder(s) (default: packaged + cache)")
     p.add_argument("--update-cache", action="store_true", help="download issues newer than the archive first")
+    p.add_argument("--space-weather-file", default=None,
+                   help="observed space-weather file the issue is joined to (default: the newest observed of the "
+                        "cached downloads and packaged files)")
     p.add_argument("--score", metavar="OUTDIR", help="score all issues; write scores.parquet/csv and figures")
     p.set_defaults(func=run)
 
 
 def _load_archive(args):
-    from leonid_core.spaceweather.msfc import default_archive, load_archive
+    from leonid_core.io.msfc_files import default_archive, load_archive
 
     return load_archive(args.archive_dir) if args.archive_dir else default_archive()
 
@@ -58,7 +61,7 @@ def run(args) -> int:
         print(f"MSFC cache: {res.summary()}", file=sys.stderr)
         archive = _load_archive(args)
     if args.score:
-        _score(archive, args.score)
+        _score(archive, args.score, args.space_weather_file)
     if not args.at:
         return 0
     at = to_mjd(args.at)
@@ -89,6 +92,7 @@ def run(args) -> int:
         "quantity": "13-month smoothed F10.7 [sfu] (MSFC 50 %, with 5 % and 95 %)",
         "next_months": rows,
     }
+    out.update(_observed_join(archive, at, args))
     age_days = at - issue.published_mjd(args.rule)
     if age_days > 62:
         out["warning"] = (
@@ -101,7 +105,8 @@ def run(args) -> int:
         print(json.dumps(out, indent=2))
     else:
         print(f"{out['at']}: MSFC issue {issue.issue_month} ({issue.name}), published from {out['published_from']}")
-        for key in ("warning", "note"):
+        print(f"observed space weather: {out['space_weather_file']}")
+        for key in ("warning", "note", "observed_join_unavailable"):
             if key in out:
                 print(f"{key}: {out[key]}")
         print("month     F10.7 p50   p5     p95    Ap p50")
@@ -113,17 +118,42 @@ def run(args) -> int:
     return 0
 
 
-def _score(archive, outdir) -> None:
+def _observed_join(archive, at: float, args) -> dict:
+    """The observed side a backtest starting at ``at`` joins the issue to, from the space-weather
+    file of the one rule (``--space-weather-file``, else the newest observed of cached and packaged
+    files): the file, its last observed day before the start and the 81-day mean F10.7 there, or,
+    when that file cannot serve the date, why not."""
+    from leonid_core.io.spaceweather_files import latest_history
+    from leonid_core.spaceweather.solar_forecast import contemporary_forecast
+    from leonid_core.spaceweather.source import SpaceWeatherCoverageError
+    from leonid_core.timeutil import mjd_to_iso
+
+    history = latest_history(args.space_weather_file)
+    out = {"space_weather_file": history.source.split(" [")[0]}
+    try:
+        fc = contemporary_forecast(at, None, archive, history, rule=args.rule)
+    except (SpaceWeatherCoverageError, ValueError) as exc:
+        out["observed_join_unavailable"] = str(exc)
+        return out
+    out["observed_join"] = {
+        "last_observed_day_end": mjd_to_iso(fc.observed.t_obs_mjd),
+        "f107_81d_mean_sfu": fc.observed.f107_81d_sfu,
+        "join_offset_sfu": float(fc.join_offset_sfu),
+    }
+    return out
+
+
+def _score(archive, outdir, space_weather_file=None) -> None:
     from pathlib import Path
 
     import numpy as np
 
     from leonid_core.spaceweather import forecast_scoring as fs
     from leonid_core.plotting import forecast as pf
-    from leonid_core.spaceweather.history import load_default_history
+    from leonid_core.io.spaceweather_files import latest_history
 
     out = Path(outdir)
-    hist = load_default_history()
+    hist = latest_history(space_weather_file)
     table, summary = fs.score_archive(archive, hist)
     fs.write_table(table, out / "msfc_forecast_scores.parquet")
     fs.write_table(summary, out / "msfc_forecast_scores_by_lead.csv")

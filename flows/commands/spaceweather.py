@@ -40,7 +40,8 @@ def register(subparsers) -> None:
 def _summary(args: argparse.Namespace) -> dict:
     import numpy as np
 
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather, load_space_weather
+    from leonid_core.spaceweather.celestrak_format import load_space_weather
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
     from leonid_core.io.spaceweather_files import CELESTRAK_SW_URL, download_space_weather, latest_history
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 

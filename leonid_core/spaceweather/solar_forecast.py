@@ -373,20 +373,17 @@ class ForecastSpaceWeather:
         return self._interp(self._sig_plus, t), self._interp(self._sig_minus, t)
 
 
-def contemporary_forecast(start, flux_k=None, archive=None, history=None, rule: str = "next-month", **kwargs):
+def contemporary_forecast(start, flux_k, archive, history, rule: str = "next-month", **kwargs):
     """The forecast source a backtest at ``start`` would have had: the issue published by then.
 
-    ``archive`` defaults to :func:`leonid_core.spaceweather.msfc.default_archive` (packaged +
-    cache, parsed once per process), ``history`` to
-    :func:`leonid_core.spaceweather.history.load_default_history`.
+    ``archive`` (an :class:`~leonid_core.spaceweather.msfc.MsfcArchive`, e.g.
+    :func:`leonid_core.io.msfc_files.default_archive`) and ``history`` (the observed
+    :class:`~leonid_core.spaceweather.history.SpaceWeatherHistory`, e.g.
+    :func:`leonid_core.io.spaceweather_files.latest_history`) are passed in: nothing is read here.
     """
-    from leonid_core.spaceweather.msfc import default_archive, select_issue
+    from leonid_core.spaceweather.msfc import select_issue
 
-    if archive is None:
-        archive = default_archive()
-    if history is None:
-        from leonid_core.spaceweather.history import load_default_history
-
-        history = load_default_history()
+    if archive is None or history is None:
+        raise TypeError("contemporary_forecast needs the MSFC archive and the observed history (got None)")
     issue = select_issue(archive, start, rule=rule)
     return ForecastSpaceWeather(history, issue, start, flux_k, publication_rule=rule, **kwargs)
