@@ -23,14 +23,12 @@ from sgp4.exporter import export_tle
 from leonid_core.drag.estimation import (
     REASON_INTERVAL_TOO_LONG,
     REASON_PLANE_JUMP,
-    SET_PLANE_SPIKE,
-    SET_SMA_SPIKE,
-    SET_THINNED,
     CbPairConfig,
-    bstar_to_cb_m2_per_kg,
     instantaneous_cb,
     instantaneous_cb_from_frame,
 )
+from leonid_core.drag.mean_elements import bstar_to_cb_m2_per_kg
+from leonid_core.drag.screening import SET_PLANE_SPIKE, SET_SMA_SPIKE, SET_THINNED
 from leonid_core.constants import OMEGA_EARTH_RAD_S
 from leonid_core.spaceweather.source import ConstantSpaceWeather
 

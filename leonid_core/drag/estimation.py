@@ -89,45 +89,31 @@ Interval and identity rules (every rejection is counted):
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from sgp4.api import WGS72, Satrec
 
-from leonid_core.dynamics.atmosphere import density_kg_m3
 from leonid_core.constants import OMEGA_EARTH_RAD_S, R_EARTH_KM, SECONDS_PER_DAY
+from leonid_core.drag.mean_elements import (
+    JD_MJD0,
+    mean_element_table,
+    mean_kepler_states,
+    osculating_h_m2_s,
+    plane_angle_deg,
+    read_satrecs,
+    sma_chord_residual_km,
+    zero_drag_satrec,
+)
+from leonid_core.drag.screening import SET_PLANE_SPIKE, SET_SMA_SPIKE, SET_THINNED, screen_element_sets
+from leonid_core.dynamics.atmosphere import density_kg_m3
 from leonid_core.dynamics.geodesy import inertial_to_geodetic
 from leonid_core.spaceweather.source import SpaceWeatherSource
-
-#: Earth radius used by the BSTAR definition [km]
-BSTAR_EARTH_RADIUS_KM = 6375.135
-#: Reference density of the BSTAR definition [kg/m^2 per km of radius] (= 2.461e-8 kg/m^3)
-BSTAR_RHO0_KG_M2_PER_KM = 2.461e-5
-#: JD of the SGP4 "epoch" origin (1949-12-31 00:00 UT)
-_JD_SGP4_EPOCH0 = 2433281.5
-_JD_MJD0 = 2400000.5
 
 # per-pair rejection reasons produced here
 REASON_INTERVAL_TOO_LONG = "interval_too_long"
 REASON_PLANE_JUMP = "plane_jump"
 REASON_SGP4_ERROR = "sgp4_error"
-# per-element-set screening reasons
-SET_THINNED = "thinned_short_interval"
-SET_SMA_SPIKE = "sma_spike"
-SET_PLANE_SPIKE = "plane_spike"
-
-
-def bstar_to_cb_m2_per_kg(bstar_per_earth_radii) -> np.ndarray:
-    """TLE BSTAR [1/earth-radii] -> C_B [m^2/kg]: ``C_B = 2 B* / (R rho0)``.
-
-    ``R = 6375.135 km`` and ``rho0 = 2.461e-5 kg/m^2/km`` (see module doc), so
-    ``R rho0 = 0.15689 kg/m^2`` and B* = 1e-4 /ER gives 1.2748e-3 m^2/kg.
-    """
-    b = np.asarray(bstar_per_earth_radii, dtype=float)
-    return 2.0 * b / (BSTAR_EARTH_RADIUS_KM * BSTAR_RHO0_KG_M2_PER_KM)
-
 
 @dataclass(frozen=True)
 class CbPairConfig:
@@ -185,218 +171,8 @@ class InstantaneousCb:
     object_id: str = ""
 
 
-# --------------------------------------------------------------------------- mean elements
-
-
-def _satrecs(line1, line2, object_id: str) -> list[Satrec]:
-    out = []
-    for k, (l1, l2) in enumerate(zip(line1, line2)):
-        try:
-            s = Satrec.twoline2rv(str(l1), str(l2))
-        except Exception as exc:  # sgp4 raises ValueError with varying messages
-            raise ValueError(f"{object_id}: element set {k} could not be read by SGP4: {exc}") from exc
-        if s.error != 0:
-            raise ValueError(f"{object_id}: element set {k}: SGP4 initialisation error code {s.error}")
-        if s.method != "n":
-            raise ValueError(
-                f"{object_id}: element set {k} is a deep-space (period >= 225 min) orbit; "
-                "C_B estimation is implemented for near-Earth (LEO) element sets only"
-            )
-        out.append(s)
-    return out
-
-
-def mean_elements_table(line1, line2, object_id: str = "") -> pd.DataFrame:
-    """Mean elements of TLE lines as SGP4 reads them (WGS-72 constants), one row each.
-
-    Columns: ``epoch_mjd`` (UTC MJD), ``a_km`` (un-Kozai'd mean SMA = SGP4's ``a``),
-    ``sma_alt_km`` (a - 6378.137), ``e``, ``inc_deg``, ``raan_deg``, ``argp_deg``,
-    ``nodedot_deg_day`` (SGP4 secular node rate), ``bstar_per_earth_radii``,
-    ``cb_bstar_m2_per_kg``, ``h_mean_m2_s`` (= sqrt(mu a (1-e^2)), m^2/s).
-    """
-    sats = _satrecs(line1, line2, object_id)
-    return _table_from_satrecs(sats)
-
-
-def _table_from_satrecs(sats) -> pd.DataFrame:
-    n = len(sats)
-    g = np.array(
-        [
-            (s.jdsatepoch - _JD_MJD0 + s.jdsatepochF, s.a * s.radiusearthkm, s.ecco, s.inclo, s.nodeo,
-             s.argpo, s.nodedot, s.bstar, s.mu)
-            for s in sats
-        ],
-        dtype=float,
-    ).reshape(n, 9)
-    a_km, e = g[:, 1], g[:, 2]
-    h = np.sqrt(g[:, 8] * a_km * (1.0 - e**2)) * 1.0e6  # km^2/s -> m^2/s
-    return pd.DataFrame(
-        {
-            "epoch_mjd": g[:, 0],
-            "a_km": a_km,
-            "sma_alt_km": a_km - R_EARTH_KM,
-            "e": e,
-            "inc_deg": np.rad2deg(g[:, 3]),
-            "raan_deg": np.rad2deg(g[:, 4]),
-            "argp_deg": np.rad2deg(g[:, 5]),
-            "nodedot_deg_day": np.rad2deg(g[:, 6]) * 1440.0,
-            "bstar_per_earth_radii": g[:, 7],
-            "cb_bstar_m2_per_kg": bstar_to_cb_m2_per_kg(g[:, 7]),
-            "h_mean_m2_s": h,
-        }
-    )
-
-
-# --------------------------------------------------------------------------- screening
-
-
-def _plane_normals(inc_deg, raan_deg):
-    i, o = np.deg2rad(inc_deg), np.deg2rad(raan_deg)
-    return np.stack((np.sin(i) * np.sin(o), -np.sin(i) * np.cos(o), np.cos(i)), axis=-1)
-
-
-def plane_angle_deg(inc1_deg, raan1_deg, nodedot1_deg_day, dt_days, inc2_deg, raan2_deg) -> np.ndarray:
-    """Angle [deg] between the mean orbital plane of set 1 carried to the epoch of set 2
-    (RAAN advanced at SGP4's secular node rate over ``dt_days``, may be negative) and
-    the mean plane of set 2."""
-    n1 = _plane_normals(inc1_deg, np.asarray(raan1_deg) + np.asarray(nodedot1_deg_day) * dt_days)
-    n2 = _plane_normals(inc2_deg, raan2_deg)
-    c = np.clip(np.sum(n1 * n2, axis=-1), -1.0, 1.0)
-    # arccos is ill-conditioned near 0: use the cross-product norm
-    s = np.linalg.norm(np.cross(n1, n2), axis=-1)
-    return np.rad2deg(np.arctan2(s, c))
-
-
-def _running_mad(x: np.ndarray, half: int) -> np.ndarray:
-    """Centred running 1.4826*MAD about 0-centred median, NaN-aware (window 2*half+1)."""
-    n = x.size
-    out = np.full(n, np.nan)
-    if n == 0:
-        return out
-    pad = np.concatenate((np.full(half, np.nan), x, np.full(half, np.nan)))
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
-    med = np.nanmedian(win, axis=1, keepdims=True) if np.any(np.isfinite(x)) else np.zeros((n, 1))
-    with np.errstate(all="ignore"):
-        out = 1.4826 * np.nanmedian(np.abs(win - med), axis=1)
-    return out
-
-
-def _running_median(x: np.ndarray, half: int) -> np.ndarray:
-    """Centred NaN-aware running median (window 2*half+1)."""
-    if x.size == 0:
-        return x.copy()
-    pad = np.concatenate((np.full(half, np.nan), x, np.full(half, np.nan)))
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmedian(win, axis=1)
-
-
-def sma_chord_residual_km(t_mjd: np.ndarray, a_km: np.ndarray) -> np.ndarray:
-    """Residual of each mean SMA from the straight line through its two neighbours in
-    time (interior points), or from the extrapolation of its two nearest neighbours on
-    the one available side (first/last point). NaN when fewer than 3 points."""
-    t, a = np.asarray(t_mjd, float), np.asarray(a_km, float)
-    n = t.size
-    r = np.full(n, np.nan)
-    if n < 3:
-        return r
-    t0, t1, t2 = t[:-2], t[1:-1], t[2:]
-    w = np.where(t2 > t0, (t1 - t0) / np.where(t2 > t0, t2 - t0, 1.0), 0.5)
-    r[1:-1] = a[1:-1] - (a[:-2] + w * (a[2:] - a[:-2]))
-
-    def extrap(tq, ta, tb, aa, ab):
-        return aa + (ab - aa) * (tq - ta) / (tb - ta) if tb != ta else aa
-
-    r[0] = a[0] - extrap(t[0], t[1], t[2], a[1], a[2])
-    r[-1] = a[-1] - extrap(t[-1], t[-3], t[-2], a[-3], a[-2])
-    return r
-
-
-def screen_element_sets(table: pd.DataFrame, config: CbPairConfig) -> np.ndarray:
-    """Status per row of an epoch-sorted mean-element table ('' kept, else a reason).
-
-    Applies, in order: greedy thinning of sets closer than ``min_interval_days`` to the
-    previous kept set; then up to ``spike_passes`` passes of SMA-spike and plane-spike
-    detection among the kept sets (see module doc).
-    """
-    n = len(table)
-    status = np.full(n, "", dtype=object)
-    t = table["epoch_mjd"].to_numpy()
-    last = -np.inf
-    for k in range(n):  # greedy thinning (sequential by nature; n <= ~1e4)
-        if t[k] - last < config.min_interval_days:
-            status[k] = SET_THINNED
-        else:
-            last = t[k]
-    a = table["a_km"].to_numpy()
-    inc = table["inc_deg"].to_numpy()
-    raan = table["raan_deg"].to_numpy()
-    nd = table["nodedot_deg_day"].to_numpy()
-    for _ in range(config.spike_passes):
-        idx = np.flatnonzero(status == "")
-        if idx.size < 4:
-            break
-        res = sma_chord_residual_km(t[idx], a[idx])
-        scale = _running_mad(res, config.spike_window)
-        thr = np.maximum(config.spike_z * np.nan_to_num(scale, nan=0.0), config.spike_floor_km)
-        # a spike also displaces its neighbours' chord residuals (by about half): flag only
-        # local maxima of |residual|/threshold; further passes catch remaining spikes
-        q = np.abs(res) / thr
-        qn = np.maximum(np.r_[0.0, q[:-1]], np.r_[q[1:], 0.0])
-        # drag only lowers the SMA: a real spike makes one of the two adjacent steps a rise
-        # beyond noise, while its two neighbours agree with each other (the step across
-        # the set is not a rise). A monotone fall that merely curves (accelerating decay
-        # at the end of life) is not a spike, and neither is a persistent raise (a
-        # manoeuvre: cb_filter's business). Chords across gaps > max_interval_days say
-        # nothing. End points have one neighbour: the adjacent step must be a rise.
-        aa = a[idx]
-        da = np.diff(aa)
-        gap = np.diff(t[idx])
-        rise_tol = np.maximum(3.0 * np.nan_to_num(scale, nan=0.0), config.spike_floor_km)
-        rise = np.zeros(idx.size, bool)
-        rise[1:] |= da > rise_tol[1:]
-        rise[:-1] |= da > rise_tol[:-1]
-        rate = _running_median(da / np.where(gap > 0, gap, np.nan), config.spike_window)  # km/day
-        rate_at = np.r_[rate[0], 0.5 * (rate[1:] + rate[:-1]), rate[-1]]
-        bridged_ok = np.ones(idx.size, bool)
-        tt = t[idx]
-        bridged_ok[1:-1] = (aa[2:] - aa[:-2]) - np.nan_to_num(rate_at[1:-1]) * (tt[2:] - tt[:-2]) <= rise_tol[1:-1]
-        long_gap = np.zeros(idx.size, bool)
-        long_gap[1:] |= gap > config.max_interval_days
-        long_gap[:-1] |= gap > config.max_interval_days
-        sma_bad = (q > 1.0) & (q >= qn) & rise & bridged_ok & ~long_gap
-        # plane: compare with previous and next kept set; spike if inconsistent with both
-        prev = np.r_[idx[1], idx[:-1]]  # first point: compare with next twice
-        nxt = np.r_[idx[1:], idx[-2]]
-        ang_p = plane_angle_deg(inc[prev], raan[prev], nd[prev], t[idx] - t[prev], inc[idx], raan[idx])
-        ang_n = plane_angle_deg(inc[nxt], raan[nxt], nd[nxt], t[idx] - t[nxt], inc[idx], raan[idx])
-        plane_bad = np.minimum(ang_p, ang_n) > config.max_plane_change_deg
-        # the two ends cannot be judged on the plane by "both neighbours": compare with the
-        # second neighbour on the same side too
-        if idx.size >= 3:
-            for end, other2 in ((0, 2), (idx.size - 1, idx.size - 3)):
-                j = idx[other2]
-                a2 = plane_angle_deg(inc[j], raan[j], nd[j], t[idx[end]] - t[j], inc[idx[end]], raan[idx[end]])
-                plane_bad[end] = plane_bad[end] and a2 > config.max_plane_change_deg
-        if not (np.any(sma_bad) or np.any(plane_bad)):
-            break
-        status[idx[plane_bad]] = SET_PLANE_SPIKE
-        status[idx[sma_bad & ~plane_bad]] = SET_SMA_SPIKE
-    return status
-
 
 # --------------------------------------------------------------------------- pair physics
-
-
-def _zero_drag_satrec(s: Satrec) -> Satrec:
-    """Copy of an SGP4 record with BSTAR, ndot, nddot set to 0 (pure gravity geometry)."""
-    z = Satrec()
-    z.sgp4init(
-        WGS72, "i", s.satnum, s.jdsatepoch + s.jdsatepochF - _JD_SGP4_EPOCH0,
-        0.0, 0.0, 0.0, s.ecco, s.argpo, s.inclo, s.mo, s.no_kozai, s.nodeo,
-    )
-    return z
 
 
 def _sample_offsets_days(dt_days: np.ndarray, period_days: np.ndarray, config: CbPairConfig):
@@ -453,8 +229,8 @@ def instantaneous_cb(
         raise ValueError(f"path must be 'sgp4' or 'mean_kepler', not {config.path!r}")
     if config.momentum not in ("mean", "osculating"):
         raise ValueError(f"momentum must be 'mean' or 'osculating', not {config.momentum!r}")
-    sats = _satrecs(line1, line2, object_id)
-    table = _table_from_satrecs(sats)
+    sats = read_satrecs(line1, line2, object_id)
+    table = mean_element_table(sats)
     table.insert(0, "input_index", np.arange(len(table)))
     if epoch_mjd is not None:
         ep = np.asarray(epoch_mjd, float)
@@ -580,13 +356,13 @@ def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_
         j = i1[k]
         off = offsets[k]
         if config.path == "mean_kepler":
-            rr, vv = _mean_kepler_states(sats[j], off * 1440.0)
+            rr, vv = mean_kepler_states(sats[j], off * 1440.0)
         else:
             if j not in zero_cache:
-                zero_cache[j] = _zero_drag_satrec(sats[j])
+                zero_cache[j] = zero_drag_satrec(sats[j])
             z = zero_cache[j]
             jd = np.full(off.size, z.jdsatepoch)
-            fr = z.jdsatepochF + (t1[k] - (z.jdsatepoch - _JD_MJD0 + z.jdsatepochF)) + off
+            fr = z.jdsatepochF + (t1[k] - (z.jdsatepoch - JD_MJD0 + z.jdsatepochF)) + off
             err, rr, vv = z.sgp4_array(jd, fr)
             if np.any(err != 0):
                 bad[k] = True
@@ -626,7 +402,7 @@ def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_
         h = table["h_mean_m2_s"].to_numpy()
         dh = h[i2] - h[i1]
     else:
-        dh = np.array([_osc_h(sats[b]) - _osc_h(sats[a]) for a, b in zip(i1, i2)])
+        dh = np.array([osculating_h_m2_s(sats[b]) - osculating_h_m2_s(sats[a]) for a, b in zip(i1, i2)])
     dt_s = dt * SECONDS_PER_DAY
     a_mean_m = 0.5 * (a1 + a2) * 1.0e3
     f = dh / (a_mean_m * dt_s)
@@ -643,36 +419,3 @@ def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_
         "n_samples": sizes.astype(float),
     }
     return out, bad
-
-
-def _mean_kepler_states(s: Satrec, tsince_min: np.ndarray):
-    """States [km, km/s] on the Keplerian ellipse of the MEAN elements (a = SGP4's
-    Brouwer a, e, i) with SGP4's secular rates of M, omega and RAAN -- no short-period
-    terms. This is the geometry a mean-element propagator evaluates its density on."""
-    a = s.a * s.radiusearthkm
-    e = s.ecco
-    m = s.mo + s.mdot * tsince_min
-    w = s.argpo + s.argpdot * tsince_min
-    o = s.nodeo + s.nodedot * tsince_min
-    big_e = m.copy()
-    for _ in range(8):  # Newton on Kepler's equation (e < 0.2 here)
-        big_e -= (big_e - e * np.sin(big_e) - m) / (1.0 - e * np.cos(big_e))
-    nu = 2.0 * np.arctan2(np.sqrt(1 + e) * np.sin(big_e / 2), np.sqrt(1 - e) * np.cos(big_e / 2))
-    p = a * (1.0 - e * e)
-    rr = p / (1.0 + e * np.cos(nu))
-    vp = np.sqrt(s.mu / p)
-    pq = np.stack((rr * np.cos(nu), rr * np.sin(nu)), axis=-1)
-    vq = np.stack((-vp * np.sin(nu), vp * (e + np.cos(nu))), axis=-1)
-    ci, si = np.cos(s.inclo), np.sin(s.inclo)
-    co, so, cw, sw = np.cos(o), np.sin(o), np.cos(w), np.sin(w)
-    px = np.stack((co * cw - so * sw * ci, so * cw + co * sw * ci, sw * si), axis=-1)
-    qx = np.stack((-co * sw - so * cw * ci, -so * sw + co * cw * ci, cw * si), axis=-1)
-    return pq[:, :1] * px + pq[:, 1:] * qx, vq[:, :1] * px + vq[:, 1:] * qx
-
-
-def _osc_h(s: Satrec) -> float:
-    """|r x v| [m^2/s] of the SGP4 osculating state at the element set's own epoch."""
-    err, r, v = s.sgp4(s.jdsatepoch, s.jdsatepochF)
-    if err != 0:
-        return np.nan
-    return float(np.linalg.norm(np.cross(r, v))) * 1.0e6

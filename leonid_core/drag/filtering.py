@@ -71,6 +71,8 @@ import numpy as np
 import pandas as pd
 
 from leonid_core.drag.estimation import InstantaneousCb
+from leonid_core.drag.mean_elements import sma_chord_residual_km
+from leonid_core.drag.robust import mad_sigma, running_median
 
 REASON_MANOEUVRE = "manoeuvre"
 REASON_MANOEUVRE_GUARD = "manoeuvre_guard"
@@ -159,14 +161,6 @@ class CbEstimate:
 # --------------------------------------------------------------------------- helpers
 
 
-def _mad(x) -> float:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return np.nan
-    return float(1.4826 * np.median(np.abs(x - np.median(x))))
-
-
 def sigma_sma_km(inst: InstantaneousCb, at_mjd: float = np.inf, config: CbFilterConfig = CbFilterConfig()) -> float:
     """Robust per-element-set mean-SMA noise [km] from kept sets with epoch <= at_mjd."""
     s = inst.sets
@@ -175,27 +169,10 @@ def sigma_sma_km(inst: InstantaneousCb, at_mjd: float = np.inf, config: CbFilter
     a = s.loc[m, "a_km"].to_numpy()
     if t.size < 3:
         return np.nan
-    from leonid_core.drag.estimation import sma_chord_residual_km
-
     r = sma_chord_residual_km(t, a)[1:-1]  # interior points: two-sided chords
     if r.size == 0:
         return np.nan
-    return max(_mad(r) / np.sqrt(1.5), config.min_sigma_sma_km)
-
-
-def _running_median_excl(x: np.ndarray, half: int) -> np.ndarray:
-    n = x.size
-    if n == 0:
-        return x.copy()
-    pad = np.concatenate((np.full(half, np.nan), x, np.full(half, np.nan)))
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1).copy()
-    win[:, half] = np.nan
-    with np.errstate(all="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return np.nanmedian(win, axis=1)
+    return max(mad_sigma(r) / np.sqrt(1.5), config.min_sigma_sma_km)
 
 
 def _exposure(p: pd.DataFrame) -> np.ndarray:
@@ -256,11 +233,11 @@ def flag_pairs(
         ok = np.flatnonzero(reason == "")
         if ok.size < 5:
             break
-        m = _running_median_excl(cb[ok], config.level_half_window)
+        m = running_median(cb[ok], config.level_half_window, exclude_centre=True)
         snr = m / s_meas[ok]
         good = (snr > 5.0) & (cb[ok] > 0) & (m > 0)
         if np.sum(good) >= 10:
-            s_proc = max(_mad(np.log(cb[ok][good] / m[good])), 0.02)
+            s_proc = max(mad_sigma(np.log(cb[ok][good] / m[good])), 0.02)
         else:
             s_proc = config.default_process_scatter
         scale = np.sqrt(s_meas[ok] ** 2 + (s_proc * np.abs(m)) ** 2)
