@@ -37,7 +37,7 @@ _API = {
     "contemporary_forecast": "leonid_core.spaceweather.solar_forecast",
     "default_archive": "leonid_core.io.msfc_files",
     # element sets and C_B
-    "parse_history_file": "leonid_core.elements.tle",
+    "parse_history_file": "leonid_core.elements.history",
     "instantaneous_cb": "leonid_core.drag.estimation",
     "instantaneous_cb_from_frame": "leonid_core.drag.estimation",
     "estimate_cb": "leonid_core.drag.filtering",
