@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 import catalogs
+from leonid_core.catalog import discos
 from leonid_core.catalog import satcat as catalog
 from leonid_core.io import tle_store
 
@@ -129,10 +130,17 @@ def test_object_type_abbreviations_and_bad_input():
     assert catalog.apply_satcat_filters(sc).selected == [2, 3, 4]
     with pytest.raises(ValueError, match="lacks columns"):
         catalog.load_satcat(rows.drop(columns="DECAY_DATE"), source="x.csv")
-    with pytest.raises(ValueError, match="duplicated"):
-        catalog.load_satcat(pd.concat([rows, rows]))
-    with pytest.raises(ValueError, match="unparsable decay date"):
-        catalog.load_satcat(rows.assign(DECAY_DATE=["2000-01-01", "soon", "", ""]))
+    # identical repeats are duplicates (kept once); a conflicting repeat quarantines every copy
+    sc = catalog.load_satcat(pd.concat([rows, rows, rows.iloc[[0]].assign(OBJECT_TYPE="DEB")]))
+    r = sc.report
+    assert (r.n_read, r.n_ok, r.n_duplicates, r.n_quarantined) == (9, 3, 3, 3)
+    assert sorted(sc.table["norad_id"]) == [2, 3, 4]
+    assert {e.code for e in r.quarantine} == {"duplicate_id"} and {e.line for e in r.quarantine} == {1, 5, 9}
+    # an unparsable date costs that row only, naming the row and the value
+    sc = catalog.load_satcat(rows.assign(DECAY_DATE=["2000-01-01", "soon", "", ""]), source="s.csv")
+    assert sc.table["norad_id"].tolist() == [1, 3, 4]
+    (e,) = sc.report.quarantine
+    assert (e.source, e.line, e.code) == ("s.csv", 2, "field_format") and "unparsable decay date 'soon'" in e.reason
 
 
 # ---------------------------------------------------------------------------
@@ -214,7 +222,7 @@ def test_catalog_cli_text_mentions_unapplied_filter(capsys):
 
 def test_discos_cb_values_and_problems():
     raw = pd.read_parquet(DISCOS)
-    d = catalog.load_discos_cb(DISCOS)
+    d = discos.load_discos_cb(DISCOS)
     assert d.n_rows == len(raw) and d.n_without_norad_id == int(raw["satno"].isna().sum())
     ok = raw.dropna(subset=["satno", "mass", "xSectAvg"])
     expect = dict(zip(ok["satno"].astype(int), 2.2 * ok["xSectAvg"] / ok["mass"]))
@@ -234,7 +242,7 @@ def test_discos_cb_values_and_problems():
 
 def test_discos_flags_agree_with_whitepaper_appendix():
     wp = catalogs.load_whitepaper_934().set_index("norad_id")["in_discos"]
-    d = catalog.load_discos_cb(DISCOS, norad_ids=[23, 28, 30, 64, 79, 129, 135, 999999])
+    d = discos.load_discos_cb(DISCOS, norad_ids=[23, 28, 30, 64, 79, 129, 135, 999999])
     have = set(d.table["norad_id"])
     for i in (23, 28, 30, 64, 79, 129, 135):
         assert (i in have) == bool(wp[i]), i
@@ -248,10 +256,10 @@ def test_discos_zero_mass_and_conflicting_duplicates(tmp_path):
     )
     p = tmp_path / "d.csv"
     rows.to_csv(p, index=False)
-    d = catalog.load_discos_cb(p)
+    d = discos.load_discos_cb(p)
     reasons = dict(zip(d.problems["norad_id"], d.problems["reason"]))
     assert reasons == {1: "mass not positive", 2: "xSectAvg not positive", 3: "conflicting duplicate DISCOS rows"}
     assert d.as_mapping() == {4: pytest.approx(2.2 * 0.5 / 2.0)}
     with pytest.raises(ValueError, match="lacks columns"):
         rows.drop(columns="mass").to_csv(p, index=False)
-        catalog.load_discos_cb(p)
+        discos.load_discos_cb(p)

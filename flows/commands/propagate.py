@@ -102,7 +102,7 @@ def run(args) -> int:
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     if args.discos:
-        from leonid_core.catalog.satcat import load_discos_cb
+        from leonid_core.catalog.discos import load_discos_cb
 
         if args.norad_id is None:
             raise ValueError("--discos needs --norad-id")

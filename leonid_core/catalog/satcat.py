@@ -29,12 +29,7 @@ Altitudes are those of the tidy TLE table (:mod:`leonid_core.elements.tidy`: SGP
 semi-major axis minus R_EARTH_KM).  Every filter reports ``{filter, removed,
 remaining}`` (:class:`FilterStep`) and the removed ids.
 
-DISCOS C_B
-----------
-:func:`load_discos_cb`: ``C_B = C_D * xSectAvg / mass`` [m^2/kg] with ``C_D = 2.2`` from a
-DISCOS object table (Parquet/CSV with ``satno``, ``mass`` [kg], ``xSectAvg`` [m^2]).
-Objects with missing, zero or negative mass or area, duplicated conflicting rows, or
-(for requested ids) absent from DISCOS are reported in ``problems`` -- never a silent NaN.
+DISCOS C_B: :mod:`leonid_core.catalog.discos`.
 """
 
 from __future__ import annotations
@@ -47,22 +42,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from leonid_core.elements.report import Collector, IngestReport
+from leonid_core.elements.tle import read_text_file
+from leonid_core.records import BadRecord, csv_records, json_records
+
 __all__ = [
-    "DISCOS_CD",
     "RCS_ABSENT_NOTE",
-    "DiscosCB",
     "FilterResult",
     "FilterStep",
     "Satcat",
     "apply_satcat_filters",
     "apply_tle_filters",
-    "load_discos_cb",
     "load_satcat",
     "select_test_set",
 ]
-
-#: Drag coefficient used with DISCOS areas (DRAMA/DAS convention of the whitepaper).
-DISCOS_CD = 2.2
 
 RCS_ABSENT_NOTE = "RCS_SIZE column absent: filter 2 not applied"
 
@@ -82,54 +75,81 @@ _TYPE_ABBREV = {"PAY": "PAYLOAD", "R/B": "ROCKET BODY", "DEB": "DEBRIS", "UNK": 
 
 @dataclass
 class Satcat:
-    """A normalised SATCAT: ``table`` (canonical columns), ``source`` and load ``notes``."""
+    """A normalised SATCAT: ``table`` (canonical columns), ``source``, load ``notes`` and the
+    per-row ``report`` (read = ok + duplicates + quarantined; every quarantined row with its
+    file, line, code and reason)."""
 
     table: pd.DataFrame
     source: str = "<satcat>"
     notes: list[str] = field(default_factory=list)
+    report: IngestReport = field(default_factory=IngestReport)
 
     @property
     def has_rcs_size(self) -> bool:
         return "rcs_size" in self.table.columns
 
 
-def _read_any(path: Path) -> pd.DataFrame:
+#: NORAD catalogue numbers are positive 9-digit integers at most (Space-Track)
+MAX_NORAD_ID = 999_999_999
+
+
+def _raw_records(path: Path) -> tuple[pd.DataFrame, list[tuple[int, str]]]:
+    """(rows as strings with a ``_line`` column, structurally bad records (line, reason))."""
     if not path.exists():
         raise FileNotFoundError(f"SATCAT file {path} not found")
-    if path.suffix.lower() == ".json":
-        with path.open(encoding="utf-8") as fh:
-            data = json.load(fh)
-        if isinstance(data, dict) and "data" in data:
-            data = data["data"]
-        return pd.DataFrame(data)
-    if path.suffix.lower() == ".parquet":
-        return pd.read_parquet(path)
-    return pd.read_csv(path, dtype=str, keep_default_na=False)
+    suffix = path.suffix.lower()
+    if suffix == ".parquet":
+        try:
+            df = pd.read_parquet(path)
+        except Exception as exc:  # noqa: BLE001 - pyarrow raises OSError/ArrowInvalid/...: name the file
+            raise ValueError(f"{path}: not a readable Parquet SATCAT ({type(exc).__name__}: {exc})") from None
+        return df.assign(_line=np.arange(1, len(df) + 1)), []
+    text = read_text_file(path)
+    if suffix == ".json":
+        records = json_records(text, str(path), "a JSON SATCAT")
+    else:
+        _, records = csv_records(text, str(path), what="SATCAT CSV")
+    good, bad = [], []
+    for line, rec in records:
+        if isinstance(rec, BadRecord):
+            bad.append((line, str(rec)))
+        elif not isinstance(rec, dict):
+            bad.append((line, f"record is a {type(rec).__name__} ({str(rec)[:40]}), not an object"))
+        else:
+            good.append({**{str(k).strip(): v for k, v in rec.items()}, "_line": line})
+    return pd.DataFrame(good), bad
 
 
-def _dates(s: pd.Series, what: str, source: str) -> pd.Series:
+def _date_values(s: pd.Series) -> tuple[pd.Series, pd.Series]:
+    """(datetime64[ns] with NaT for empty, mask of present-but-unparsable values)."""
     raw = s.astype(object).where(s.notna(), None)
     raw = raw.map(lambda v: None if v is None or str(v).strip() in ("", "None", "null", "NaT") else str(v).strip())
     out = pd.to_datetime(raw, errors="coerce", utc=False, format="mixed")
-    bad = out.isna() & raw.notna()
-    if bad.any():
-        ex = raw[bad].iloc[:3].tolist()
-        raise ValueError(f"{source}: {int(bad.sum())} unparsable {what} value(s), e.g. {ex}")
-    return out.astype("datetime64[ns]")
+    return out.astype("datetime64[ns]"), out.isna() & raw.notna()
 
 
 def load_satcat(src: str | Path | pd.DataFrame, source: str | None = None) -> Satcat:
     """Load and normalise a SATCAT (path to CSV/JSON/Parquet, or a DataFrame).
 
-    Raises ``ValueError`` naming the file when ``NORAD_CAT_ID`` / ``OBJECT_TYPE`` /
-    launch / decay columns are absent, ids are not integers or duplicated, or dates
-    are unparsable.
+    Raises ``ValueError`` naming the file when it is not a table or the ``NORAD_CAT_ID`` /
+    ``OBJECT_TYPE`` / launch / decay columns are absent. A damaged row costs that row only:
+    it is quarantined (``Satcat.report``) with file, line (physical line for CSV/JSON, row
+    number for Parquet/DataFrames), code and reason -- ``parse_error`` (not a record),
+    ``id_range`` (NORAD_CAT_ID not an integer in 1..999999999), ``field_format`` (an
+    unparsable launch/decay date or an unknown RCS_SIZE), ``duplicate_id`` (the same NORAD id
+    with different contents; identical repeats are counted as duplicates and kept once).
     """
     if isinstance(src, pd.DataFrame):
-        raw, source = src.copy(), source or "<dataframe>"
+        raw, source, bad = src.copy(), source or "<dataframe>", []
+        raw["_line"] = np.arange(1, len(raw) + 1)
     else:
-        raw, source = _read_any(Path(src)), source or str(src)
-    cols = {c.strip(): c for c in raw.columns}
+        source = source or str(src)
+        raw, bad = _raw_records(Path(src))
+    col = Collector(source, strict=False)
+    for line, reason in bad:
+        col.read()
+        col.reject(line, "parse_error", reason)
+    cols = {str(c).strip(): c for c in raw.columns if c != "_line"}
     picked: dict[str, str] = {}
     for canon, names in _ALIASES.items():
         for n in names:
@@ -140,30 +160,40 @@ def load_satcat(src: str | Path | pd.DataFrame, source: str | None = None) -> Sa
     missing = [c for c in required if c not in picked]
     if missing:
         want = {c: _ALIASES[c][:2] for c in missing}
-        raise ValueError(f"{source}: SATCAT lacks columns {want} (has {list(raw.columns)[:20]})")
-    notes: list[str] = []
+        why = f"; {col.report.n_quarantined} record(s) unreadable, first: {col.report.quarantine[0]}" \
+            if col.report.quarantine else ""
+        raise ValueError(f"{source}: SATCAT lacks columns {want} (has {list(cols)[:20]}{why})")
+    raw = raw.reset_index(drop=True)
+    col.report.n_read += len(raw)
+    problem = pd.Series("", index=raw.index, dtype=object)
+    code = pd.Series("", index=raw.index, dtype=object)
+
+    def flag(mask: pd.Series, c: str, reasons: pd.Series | str) -> None:
+        new = mask & (problem == "")
+        code[new] = c
+        problem[new] = reasons[new] if isinstance(reasons, pd.Series) else reasons
+
+    id_raw = raw[picked["norad_id"]]
+    with np.errstate(all="ignore"):
+        ids = pd.to_numeric(id_raw.map(lambda v: None if v is None else str(v).strip() or None), errors="coerce")
+        ok_id = ids.notna() & np.isfinite(ids) & (ids % 1 == 0) & (ids >= 1) & (ids <= MAX_NORAD_ID)
+    flag(~ok_id, "id_range", id_raw.map(lambda v: f"NORAD_CAT_ID {v!r} is not an integer in 1..{MAX_NORAD_ID}"))
     t = pd.DataFrame(index=raw.index)
-    ids = pd.to_numeric(raw[picked["norad_id"]], errors="coerce")
-    if ids.isna().any() or (ids % 1 != 0).any():
-        bad = raw.loc[ids.isna() | (ids % 1 != 0), picked["norad_id"]].iloc[:3].tolist()
-        raise ValueError(f"{source}: non-integer NORAD_CAT_ID values, e.g. {bad}")
-    t["norad_id"] = ids.astype("int64")
-    dup = t["norad_id"].duplicated()
-    if dup.any():
-        raise ValueError(f"{source}: NORAD_CAT_ID duplicated, e.g. {t.loc[dup, 'norad_id'].iloc[:5].tolist()}")
+    t["norad_id"] = ids.where(ok_id, 0).astype("int64")
     for c in ("object_name", "object_id"):
         t[c] = raw[picked[c]].astype(object) if c in picked else None
     ot = raw[picked["object_type"]].astype(object).where(raw[picked["object_type"]].notna(), "")
     ot = ot.map(lambda v: str(v).strip().upper())
     t["object_type"] = ot.map(lambda v: _TYPE_ABBREV.get(v, v))
-    t["launch_date"] = _dates(raw[picked["launch_date"]], "launch date", source)
-    t["decay_date"] = _dates(raw[picked["decay_date"]], "decay date", source)
+    for canon, what in (("launch_date", "launch date"), ("decay_date", "decay date")):
+        t[canon], bad_date = _date_values(raw[picked[canon]])
+        flag(bad_date, "field_format", raw[picked[canon]].map(lambda v, w=what: f"unparsable {w} {v!r}"))
+    notes: list[str] = []
     if "rcs_size" in picked:
         rs = raw[picked["rcs_size"]].astype(object).where(raw[picked["rcs_size"]].notna(), None)
         t["rcs_size"] = rs.map(lambda v: None if v is None or str(v).strip() == "" else str(v).strip().upper())
-        unknown = set(t["rcs_size"].dropna()) - {"SMALL", "MEDIUM", "LARGE"}
-        if unknown:
-            raise ValueError(f"{source}: unknown RCS_SIZE values {sorted(unknown)[:5]}")
+        unknown = t["rcs_size"].notna() & ~t["rcs_size"].isin(["SMALL", "MEDIUM", "LARGE"])
+        flag(unknown, "field_format", t["rcs_size"].map(lambda v: f"unknown RCS_SIZE {v!r} (SMALL/MEDIUM/LARGE)"))
     elif "rcs_m2" in picked:
         rcs = pd.to_numeric(raw[picked["rcs_m2"]].replace("", None), errors="coerce")
         t["rcs_size"] = pd.Series(
@@ -174,7 +204,30 @@ def load_satcat(src: str | Path | pd.DataFrame, source: str | None = None) -> Sa
         notes.append("RCS_SIZE derived from the numeric RCS column [m^2]: SMALL < 0.1 <= MEDIUM <= 1.0 < LARGE")
     else:
         notes.append(RCS_ABSENT_NOTE)
-    return Satcat(table=t.reset_index(drop=True), source=source, notes=notes)
+    # repeated ids among the valid rows: identical repeats are duplicates, different ones all quarantined
+    valid = problem == ""
+    canon_cols = [c for c in ("norad_id", "object_name", "object_id", "object_type", "launch_date",
+                              "decay_date", "rcs_size") if c in t.columns]
+    rep_id = valid & t["norad_id"].duplicated(keep=False)
+    identical = rep_id & t[canon_cols].astype(str).duplicated(keep="first")
+    conflicting_ids = set(t.loc[rep_id & ~t[canon_cols].astype(str).duplicated(keep=False), "norad_id"])
+    conflict = valid & t["norad_id"].isin(conflicting_ids)
+    flag(conflict, "duplicate_id", t["norad_id"].map(lambda v: f"NORAD_CAT_ID {v} listed more than once "
+                                                             "with different contents"))
+    dup = identical & ~conflict
+    for i in np.flatnonzero((problem != "").to_numpy()):
+        col.reject(int(raw.at[i, "_line"]), str(code.iat[i]), str(problem.iat[i]))
+    col.report.n_duplicates += int(dup.sum())
+    keep = (problem == "") & ~dup
+    table = t.loc[keep].reset_index(drop=True)
+    col.report.n_ok = len(table)
+    col.report.n_objects = len(table)
+    if col.report.n_quarantined:
+        notes.append(f"{col.report.n_quarantined} SATCAT row(s) quarantined: "
+                     + ", ".join(f"{k}={v}" for k, v in col.report.reason_counts().items()))
+    if col.report.n_duplicates:
+        notes.append(f"{col.report.n_duplicates} identical repeated SATCAT row(s) kept once")
+    return Satcat(table=table, source=source, notes=notes, report=col.report)
 
 
 # ---------------------------------------------------------------------------
@@ -342,129 +395,3 @@ def select_test_set(
     if histories is None:
         return res
     return res.extend(apply_tle_filters(res.selected, histories, definitions))
-
-
-# ---------------------------------------------------------------------------
-# DISCOS ballistic coefficients
-# ---------------------------------------------------------------------------
-
-
-@dataclass
-class DiscosCB:
-    """DISCOS-derived ballistic coefficients.
-
-    ``table``: ``norad_id, name, mass_kg, xsect_avg_m2, cb_m2_per_kg`` for objects with
-    usable data; ``problems``: ``norad_id, reason`` for objects without;
-    ``n_rows``/``n_without_norad_id``: rows read / rows without a NORAD id (not addressable).
-    """
-
-    table: pd.DataFrame
-    problems: pd.DataFrame
-    source: str
-    cd: float = DISCOS_CD
-    n_rows: int = 0
-    n_without_norad_id: int = 0
-
-    def cb_m2_per_kg(self, norad_id: int) -> float:
-        """C_B of one object; ``KeyError`` with the reason when it has none."""
-        hit = self.table.loc[self.table["norad_id"] == int(norad_id), "cb_m2_per_kg"]
-        if len(hit):
-            return float(hit.iloc[0])
-        why = self.problems.loc[self.problems["norad_id"] == int(norad_id), "reason"]
-        reason = why.iloc[0] if len(why) else "not in DISCOS"
-        raise KeyError(f"NORAD {norad_id}: no DISCOS C_B ({reason}; {self.source})")
-
-    def as_mapping(self) -> dict[int, float]:
-        """``{norad_id: C_B [m^2/kg]}`` for every object with usable data."""
-        return dict(zip(self.table["norad_id"].tolist(), self.table["cb_m2_per_kg"].tolist()))
-
-    def summary(self) -> dict:
-        return {
-            "source": self.source,
-            "cd": self.cd,
-            "n_rows": self.n_rows,
-            "n_without_norad_id": self.n_without_norad_id,
-            "n_with_cb": len(self.table),
-            "n_problems": len(self.problems),
-            "problems_by_reason": self.problems["reason"].value_counts().to_dict(),
-        }
-
-
-def load_discos_cb(
-    path: str | Path, norad_ids: Iterable[int] | None = None, cd: float = DISCOS_CD
-) -> DiscosCB:
-    """C_B = ``cd`` * xSectAvg / mass [m^2/kg] per NORAD id from a DISCOS object table.
-
-    ``path``: Parquet (or CSV) with columns ``satno``, ``mass`` [kg], ``xSectAvg`` [m^2]
-    (``name`` optional).  ``norad_ids``: restrict to these; requested ids absent from the
-    file are reported ``not in DISCOS``.  Problem reasons: ``mass missing``,
-    ``mass not positive``, ``xSectAvg missing``, ``xSectAvg not positive``,
-    ``conflicting duplicate DISCOS rows``.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"DISCOS table {path} not found")
-    cols = ["satno", "mass", "xSectAvg", "name"]
-    if path.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
-
-        have = set(pq.read_schema(path).names)
-        missing = [c for c in cols[:3] if c not in have]
-        if missing:
-            raise ValueError(f"{path}: DISCOS table lacks columns {missing}")
-        raw = pd.read_parquet(path, columns=[c for c in cols if c in have])
-    else:
-        raw = pd.read_csv(path)
-        missing = [c for c in cols[:3] if c not in raw.columns]
-        if missing:
-            raise ValueError(f"{path}: DISCOS table lacks columns {missing}")
-    n_rows = len(raw)
-    sat = pd.to_numeric(raw["satno"], errors="coerce")
-    n_without = int(sat.isna().sum())
-    raw = raw.loc[sat.notna()].copy()
-    raw["norad_id"] = sat[sat.notna()].astype("int64")
-    if "name" not in raw:
-        raw["name"] = None
-    if norad_ids is not None:
-        wanted = sorted({int(i) for i in norad_ids})
-        raw = raw[raw["norad_id"].isin(wanted)]
-    mass = pd.to_numeric(raw["mass"], errors="coerce")
-    area = pd.to_numeric(raw["xSectAvg"], errors="coerce")
-    reason = np.select(
-        [mass.isna(), mass <= 0, area.isna(), area <= 0],
-        ["mass missing", "mass not positive", "xSectAvg missing", "xSectAvg not positive"],
-        default="",
-    )
-    t = pd.DataFrame(
-        {
-            "norad_id": raw["norad_id"].to_numpy(),
-            "name": raw["name"].astype(object).to_numpy(),
-            "mass_kg": mass.to_numpy(dtype=float),
-            "xsect_avg_m2": area.to_numpy(dtype=float),
-            "reason": reason,
-        }
-    )
-    t["cb_m2_per_kg"] = np.where(t["reason"] == "", cd * t["xsect_avg_m2"] / t["mass_kg"], np.nan)
-    # duplicated NORAD ids: identical usable values collapse, otherwise all rows are problems
-    problems = [t.loc[t["reason"] != "", ["norad_id", "reason"]]]
-    good = t[t["reason"] == ""]
-    dup_ids = good["norad_id"][good["norad_id"].duplicated(keep=False)].unique()
-    conflicting = [i for i in dup_ids if good.loc[good["norad_id"] == i, "cb_m2_per_kg"].nunique() > 1]
-    if conflicting:
-        problems.append(pd.DataFrame({"norad_id": conflicting, "reason": "conflicting duplicate DISCOS rows"}))
-        good = good[~good["norad_id"].isin(conflicting)]
-    good = good.drop_duplicates("norad_id")
-    if norad_ids is not None:
-        absent = sorted(set(wanted) - set(t["norad_id"]))
-        if absent:
-            problems.append(pd.DataFrame({"norad_id": absent, "reason": "not in DISCOS"}))
-    prob = pd.concat(problems, ignore_index=True)
-    prob = prob[~prob["norad_id"].isin(good["norad_id"])].drop_duplicates("norad_id")
-    return DiscosCB(
-        table=good.drop(columns="reason").sort_values("norad_id").reset_index(drop=True),
-        problems=prob.sort_values("norad_id").reset_index(drop=True),
-        source=str(path),
-        cd=cd,
-        n_rows=n_rows,
-        n_without_norad_id=n_without,
-    )

@@ -12,11 +12,9 @@ within 1 ms, elements within the TLE's printed precision).
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 
 import numpy as np
 import pandas as pd
@@ -24,10 +22,12 @@ from sgp4.api import WGS72, Satrec
 
 from leonid_core.elements.report import Collector, IngestReport
 from leonid_core.elements.tidy import finalize
+from leonid_core.records import BadRecord, csv_records, json_records
 from leonid_core.elements.tle import (
     MAX_MEAN_MOTION_REV_PER_DAY,
     clean_line,
     derived_from_satrec,
+    plausibility,
     name_from_line,
     row_from_lines,
     validate_tle_pair,
@@ -76,7 +76,10 @@ def _omm_epoch(rec: dict) -> np.datetime64:
     if micro not in (None, ""):
         if "." in text:
             raise ValueError(f"EPOCH {rec['EPOCH']!r} has a fraction and EPOCH_MICROSECONDS is also given")
-        t = t + np.timedelta64(int(micro), "us").astype("timedelta64[ns]")
+        us = str(micro).strip()
+        if not (us.isdigit() and int(us) <= 999_999):
+            raise ValueError(f"EPOCH_MICROSECONDS {micro!r} is not an integer in 0..999999")
+        t = t + np.timedelta64(int(us) * 1000, "ns")
     return t
 
 
@@ -100,12 +103,14 @@ def _row_from_omm(rec: dict, source: str, lineno: int) -> dict | tuple[str, str]
     the TLE lines are exported by ``sgp4.exporter``, flagged ``lines_synthesized``)."""
     from sgp4.exporter import export_tle
 
-    norad = int(float(rec["NORAD_CAT_ID"]))
+    norad = _norad_id(rec["NORAD_CAT_ID"])
     epoch = _omm_epoch(rec)
     vals = {k: _num(rec, k) for k in _OMM_NUMERIC}
     checks = (
         (0.0 <= vals["INCLINATION"] <= 180.0, f"INCLINATION {vals['INCLINATION']} outside 0-180"),
         (0.0 <= vals["ECCENTRICITY"] < 1.0, f"ECCENTRICITY {vals['ECCENTRICITY']} outside [0, 1)"),
+        *((0.0 <= vals[k] < 360.0, f"{k} {vals[k]} outside 0-360")
+          for k in ("RA_OF_ASC_NODE", "ARG_OF_PERICENTER", "MEAN_ANOMALY")),
         (
             0.0 < vals["MEAN_MOTION"] < MAX_MEAN_MOTION_REV_PER_DAY,
             f"MEAN_MOTION {vals['MEAN_MOTION']} outside (0, {MAX_MEAN_MOTION_REV_PER_DAY})",
@@ -136,6 +141,9 @@ def _row_from_omm(rec: dict, source: str, lineno: int) -> dict | tuple[str, str]
     if isinstance(derived, str):
         return ("sgp4_error", derived)
     sma_km, n_brouwer = derived
+    implausible = plausibility(epoch, vals["ECCENTRICITY"], sma_km)
+    if implausible is not None:
+        return implausible
     intldes = str(rec.get("OBJECT_ID") or "")
     sat.classification = str(rec.get("CLASSIFICATION_TYPE") or "U")
     sat.intldesg = intldes[2:].replace("-", "") if len(intldes) > 4 and intldes[4] == "-" else intldes
@@ -177,7 +185,7 @@ def _row_from_omm(rec: dict, source: str, lineno: int) -> dict | tuple[str, str]
 def _omm_mismatches(rec: dict, row: dict) -> list[str]:
     """Disagreements between a record's OMM fields and its own TLE lines."""
     out = []
-    if int(float(rec["NORAD_CAT_ID"])) != row["norad_id"]:
+    if _norad_id(rec["NORAD_CAT_ID"]) != row["norad_id"]:
         out.append(f"NORAD_CAT_ID {rec['NORAD_CAT_ID']} but the TLE lines carry {row['norad_id']}")
     dt_s = abs((_omm_epoch(rec) - row["epoch"]) / np.timedelta64(1, "s"))
     if dt_s > _EPOCH_TOL_S:
@@ -190,182 +198,129 @@ def _omm_mismatches(rec: dict, row: dict) -> list[str]:
     return out
 
 
+#: NORAD catalogue numbers are positive 9-digit integers at most (Space-Track)
+MAX_NORAD_ID = 999_999_999
+
+
+def _norad_id(value) -> int:
+    """NORAD_CAT_ID -> int, or ValueError (not an integer, non-finite, out of 1..999999999)."""
+    x = float(value)
+    if not math.isfinite(x) or x != int(x) or not 1 <= x <= MAX_NORAD_ID:
+        raise ValueError(f"NORAD_CAT_ID {value!r} is not an integer in 1..{MAX_NORAD_ID}")
+    return int(x)
+
+
+class _Reject(Exception):
+    """One record's rejection: (code, reason, text)."""
+
+
+def _gp_row(rec: dict, lineno: int, source: str, keep: set[int] | None) -> dict | None:
+    """The tidy row of one OMM record; None for an object outside ``keep``; raises
+    :class:`_Reject` with the quarantine code and reason."""
+    missing = [k for k in _OMM_REQUIRED if rec.get(k) in (None, "")]
+    if missing:
+        raise _Reject("missing_field", f"missing or empty field(s) {', '.join(missing)}", _text(rec))
+    try:
+        norad = _norad_id(rec["NORAD_CAT_ID"])
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise _Reject("id_range", str(exc), _text(rec)) from None
+    if keep is not None and norad not in keep:
+        return None
+    l1 = rec.get("TLE_LINE1")
+    l2 = rec.get("TLE_LINE2")
+    name = rec.get("OBJECT_NAME")
+    if name in (None, "") and rec.get("TLE_LINE0"):
+        name = name_from_line(str(rec["TLE_LINE0"]))
+    try:
+        if l1 not in (None, "") or l2 not in (None, ""):
+            l1 = clean_line(str(l1 or ""))
+            l2 = clean_line(str(l2 or ""))
+            problems = validate_tle_pair(l1, l2)
+            if problems:
+                raise _Reject(problems[0][0], "; ".join(p[1] for p in problems), l1)
+            row = row_from_lines(l1, l2, None if name in (None, "") else str(name).strip(), source, lineno)
+            if isinstance(row, tuple):
+                raise _Reject(row[0], row[1], l1)
+            mism = _omm_mismatches(rec, row)
+            if mism:
+                raise _Reject("omm_mismatch", "; ".join(mism), l1)
+        else:
+            row = _row_from_omm(rec, source, lineno)
+            if isinstance(row, tuple):
+                raise _Reject(row[0], row[1], _text(rec))
+    except (TypeError, ValueError, OverflowError, ArithmeticError) as exc:
+        raise _Reject("field_format", f"unparsable field value: {exc}", _text(rec)) from None
+    return row
+
+
+def _text(rec) -> str:
+    return json.dumps(rec, default=str)[:200]
+
+
 def parse_gp_records(
-    records: Iterable[tuple[int, dict]],
+    records: Iterable[tuple[int, object]],
     source: str,
     *,
     strict: bool = False,
     norad_ids: Iterable[int] | None = None,
     expected_norad_id: int | None = None,
 ) -> tuple[pd.DataFrame, IngestReport]:
-    """Parse OMM-keyword records ``(line_number, {FIELD: value})`` (values str, number or None).
+    """Parse OMM-keyword records ``(line_number, {FIELD: value})`` (values str, number or None;
+    a :class:`~leonid_core.records.BadRecord` is a record that failed structural parsing).
 
     With ``TLE_LINE1``/``TLE_LINE2`` present (Space-Track ``gp``/``gp_history``) the lines
     are validated like TLE text and the OMM fields must agree with them; without them
-    (CelesTrak OMM) the OMM fields themselves are the elements.  Other keywords as in
-    :func:`parse_tle_lines`.
+    (CelesTrak OMM) the OMM fields themselves are the elements.  Every record is read,
+    kept, skipped or quarantined -- a damaged record never aborts the rest.  Other keywords
+    as in :func:`~leonid_core.elements.tle.parse_tle_lines`.
     """
     keep = None if norad_ids is None else {int(i) for i in norad_ids}
     col = Collector(source, strict)
     for lineno, rec in records:
         col.read()
+        if isinstance(rec, BadRecord):
+            col.reject(lineno, "parse_error", str(rec))
+            continue
         if not isinstance(rec, dict):
-            col.reject(lineno, "parse_error", f"record is a {type(rec).__name__}, not an object")
+            col.reject(lineno, "parse_error", f"record is a {type(rec).__name__}, not an object", _text(rec))
             continue
         rec = {str(k).strip(): v for k, v in rec.items()}
-        missing = [k for k in _OMM_REQUIRED if rec.get(k) in (None, "")]
-        if missing:
-            col.reject(lineno, "missing_field", f"missing or empty field(s) {', '.join(missing)}", json.dumps(rec)[:200])
-            continue
         try:
-            norad = int(float(rec["NORAD_CAT_ID"]))
-        except (TypeError, ValueError):
-            col.reject(lineno, "field_format", f"NORAD_CAT_ID {rec['NORAD_CAT_ID']!r} is not an integer")
+            row = _gp_row(rec, lineno, source, keep)
+        except _Reject as rej:
+            col.reject(lineno, *rej.args)
             continue
-        if keep is not None and norad not in keep:
+        if row is None:
             col.skip_other()
-            continue
-        l1 = rec.get("TLE_LINE1")
-        l2 = rec.get("TLE_LINE2")
-        name = rec.get("OBJECT_NAME")
-        if name in (None, "") and rec.get("TLE_LINE0"):
-            name = name_from_line(str(rec["TLE_LINE0"]))
-        try:
-            if l1 not in (None, "") or l2 not in (None, ""):
-                l1 = clean_line(str(l1 or ""))
-                l2 = clean_line(str(l2 or ""))
-                problems = validate_tle_pair(l1, l2)
-                if problems:
-                    col.reject(lineno, problems[0][0], "; ".join(p[1] for p in problems), l1)
-                    continue
-                row = row_from_lines(l1, l2, None if name in (None, "") else str(name).strip(), source, lineno)
-                if isinstance(row, tuple):
-                    col.reject(lineno, row[0], row[1], l1)
-                    continue
-                mism = _omm_mismatches(rec, row)
-                if mism:
-                    col.reject(lineno, "omm_mismatch", "; ".join(mism), l1)
-                    continue
-            else:
-                row = _row_from_omm(rec, source, lineno)
-                if isinstance(row, tuple):
-                    col.reject(lineno, row[0], row[1], json.dumps(rec)[:200])
-                    continue
-        except (TypeError, ValueError) as exc:
-            col.reject(lineno, "field_format", f"unparsable field value: {exc}", json.dumps(rec, default=str)[:200])
             continue
         if expected_norad_id is not None and row["norad_id"] != expected_norad_id:
             col.reject(
                 lineno,
                 "object_mismatch",
                 f"element set of NORAD {row['norad_id']} in the history of NORAD {expected_norad_id}",
-                str(l1 or ""),
+                str(row.get("line1") or ""),
             )
             continue
         col.rows.append(row)
     return finalize(col)
 
 
-def _csv_records(text: str, source: str) -> Iterator[tuple[int, dict]]:
-    reader = csv.reader(io.StringIO(text))
-    try:
-        header = next(reader)
-    except StopIteration:
-        return
-    header = [h.strip().lstrip("\ufeff") for h in header]
-    missing = [k for k in ("NORAD_CAT_ID", "EPOCH", "MEAN_MOTION") if k not in header]
-    if missing:
-        raise ValueError(f"{source}: not a GP/OMM CSV: header lacks {', '.join(missing)} (got {header[:6]}...)")
-    start = reader.line_num
-    for row in reader:
-        line = start + 1
-        start = reader.line_num
-        if not any(c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            yield line, _BadRecord(f"row has {len(row)} fields, header has {len(header)}")
-            continue
-        yield line, {h: (v if v != "" else None) for h, v in zip(header, row)}
-
-
 def parse_gp_csv_text(text: str, source: str = "<csv>", **kw) -> tuple[pd.DataFrame, IngestReport]:
     """Parse Space-Track ``gp_history``/``gp`` CSV (or CelesTrak OMM CSV) text.
 
-    Line numbers are physical CSV lines (header = line 1).  A row whose field count
-    differs from the header is quarantined.  Keywords as in :func:`parse_gp_records`.
+    Line numbers are physical lines (header = line 1; LF, CRLF or CR-only ends).  Each line
+    is parsed on its own (:func:`leonid_core.records.csv_records`): a line that is not a row
+    of the header's width -- e.g. a stray ``"`` -- is quarantined (``parse_error``) and the
+    next line is read normally.  Keywords as in :func:`parse_gp_records`.
     """
-    return _parse_with_bad(_csv_records(text, source), source, kw)
-
-
-class _BadRecord(str):
-    """Marker for a record that failed structural parsing (carries the reason)."""
-
-
-def _parse_with_bad(records, source: str, kw: dict) -> tuple[pd.DataFrame, IngestReport]:
-    good: list[tuple[int, dict]] = []
-    bad: list[tuple[int, str]] = []
-    for line, rec in records:
-        (bad if isinstance(rec, _BadRecord) else good).append((line, rec))
-    df, rep = parse_gp_records(good, source, **kw)
-    if bad:
-        col = Collector(source, kw.get("strict", False))
-        for line, reason in bad:
-            col.read()
-            col.reject(line, "parse_error", str(reason))
-        rep.merge(col.report)
-    return df, rep
-
-
-def _json_records(text: str, source: str) -> Iterator[tuple[int, object]]:
-    """Yield (line number of the object's opening brace, parsed object) from a JSON array
-    (or a single object, or Space-Track's ``{"request_metadata":..., "data": [...]}``)."""
-    dec = json.JSONDecoder()
-    n = len(text)
-    i = 0
-    while i < n and text[i].isspace():
-        i += 1
-    if i >= n:
-        return
-    if text[i] == "{":
-        obj, _ = dec.raw_decode(text, i)
-        if isinstance(obj, dict) and isinstance(obj.get("data"), list):
-            # metadata-wrapped response: line numbers are those of the objects in the text
-            j = text.find("[", text.find('"data"', i))
-            yield from _json_array_items(text, j, source, dec)
-            return
-        yield text.count("\n", 0, i) + 1, obj
-        return
-    if text[i] != "[":
-        raise ValueError(f"{source}: not JSON GP data (starts with {text[i:i + 20]!r})")
-    yield from _json_array_items(text, i, source, dec)
-
-
-def _json_array_items(text: str, i: int, source: str, dec: json.JSONDecoder) -> Iterator[tuple[int, object]]:
-    n = len(text)
-    i += 1
-    line = text.count("\n", 0, i) + 1
-    pos = i
-    while True:
-        while i < n and text[i] in " \t\r\n,":
-            i += 1
-        if i >= n:
-            raise ValueError(f"{source}: JSON array not terminated")
-        if text[i] == "]":
-            return
-        line += text.count("\n", pos, i)
-        pos = i
-        try:
-            obj, end = dec.raw_decode(text, i)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{source}:{line}: invalid JSON ({exc.msg})") from exc
-        yield line, obj
-        line += text.count("\n", pos, end)
-        pos = i = end
+    _, records = csv_records(text, source, ("NORAD_CAT_ID", "EPOCH", "MEAN_MOTION"), "GP/OMM CSV")
+    return parse_gp_records(records, source, **kw)
 
 
 def parse_gp_json_text(text: str, source: str = "<json>", **kw) -> tuple[pd.DataFrame, IngestReport]:
     """Parse Space-Track ``gp_history``/``gp`` JSON (a list of objects, values strings or
     null) or CelesTrak OMM JSON (numbers).  Line numbers are those of each object's
-    opening brace.  Structural JSON errors raise ``ValueError`` naming file and line.
-    Keywords as in :func:`parse_gp_records`."""
-    return parse_gp_records(_json_records(text, source), source, **kw)
+    opening brace.  An object that does not decode is quarantined and reading resumes at the
+    next object (:func:`leonid_core.records.json_records`); text that is not a JSON array or
+    object raises ``ValueError`` naming the file.  Keywords as in :func:`parse_gp_records`."""
+    return parse_gp_records(json_records(text, source, "JSON GP data"), source, **kw)

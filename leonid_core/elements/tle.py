@@ -19,6 +19,11 @@ raised as :class:`TLEFormatError` with ``strict=True``; nothing is dropped silen
   0-360 deg, day of year 1-366.99999999, mean motion 0 < n < 18 rev/day
   (:data:`MAX_MEAN_MOTION_REV_PER_DAY`);
 * SGP4 can initialise the element set (``Satrec.error == 0`` at epoch);
+* plausibility (:func:`plausibility`): epoch within 1957-10-04 .. now + 30 d
+  (``epoch_range``), 0 <= e < 1 and finite values (``range``), perigee above the Earth's
+  surface (``perigee_below_surface``);
+* any other failure to convert a record is ``parse_error`` for that record only (an
+  element set never aborts the file);
 * for CSV/JSON records carrying TLE lines, the OMM fields must agree with the lines
   (NORAD id, epoch within 1 ms, elements within the TLE's printed precision).
 
@@ -37,6 +42,7 @@ motion; it is smaller than SGP4's Brouwer value by a J2 term of order 0.1-1 km.)
 
 from __future__ import annotations
 
+import datetime as _dt
 import math
 import re
 from collections.abc import Iterable
@@ -48,8 +54,10 @@ from sgp4.alpha5 import from_alpha5
 from sgp4.api import WGS72, Satrec
 from sgp4.io import compute_checksum
 
+from leonid_core.constants import R_EARTH_KM
 from leonid_core.elements.report import Collector, IngestReport, TLEFormatError
 from leonid_core.elements.tidy import finalize
+from leonid_core.records import split_lines
 
 __all__ = [
     "MAX_MEAN_MOTION_REV_PER_DAY",
@@ -66,15 +74,53 @@ __all__ = [
 #: Earth's surface has ~17.0 rev/day, so anything above 18 is not an orbit.
 MAX_MEAN_MOTION_REV_PER_DAY = 18.0
 
+#: Earliest plausible element-set epoch: the launch of Sputnik 1 (1957-10-04 UTC).
+EPOCH_MIN = np.datetime64("1957-10-04T00:00:00", "ns")
+
+#: Element sets may be dated at most this far after the current time [days] (predicted
+#: element sets); anything later is a wrong two-digit year or a damaged epoch.
+EPOCH_MAX_AHEAD_DAYS = 30.0
+
+
+def epoch_max() -> np.datetime64:
+    """Latest plausible element-set epoch: now (UTC) + :data:`EPOCH_MAX_AHEAD_DAYS`."""
+    now = np.datetime64(_dt.datetime.now(_dt.timezone.utc).replace(tzinfo=None), "ns")
+    return now + np.timedelta64(int(EPOCH_MAX_AHEAD_DAYS * 86400), "s")
+
+
+def plausibility(epoch: np.datetime64, eccentricity: float, sma_km: float) -> tuple[str, str] | None:
+    """The physical plausibility rules every element set must pass, ``(code, reason)`` or None:
+
+    * ``epoch_range`` -- epoch within :data:`EPOCH_MIN` .. :func:`epoch_max` (a TLE year 57
+      on a day before 277 is 1957 before Sputnik; year 56 is 2056);
+    * ``range`` -- 0 <= e < 1 (also checked by the field rules) and finite values;
+    * ``perigee_below_surface`` -- the perigee radius a (1 - e) is above the Earth's
+      surface (:data:`~leonid_core.constants.R_EARTH_KM`).
+    """
+    hi = epoch_max()
+    if not EPOCH_MIN <= epoch <= hi:
+        return ("epoch_range", f"epoch {str(epoch)[:19]} outside {str(EPOCH_MIN)[:10]} .. now + "
+                               f"{EPOCH_MAX_AHEAD_DAYS:g} d ({str(hi)[:10]})")
+    if not (math.isfinite(eccentricity) and math.isfinite(sma_km)):
+        return ("range", f"non-finite eccentricity {eccentricity} or semi-major axis {sma_km} km")
+    if not 0.0 <= eccentricity < 1.0:
+        return ("range", f"eccentricity {eccentricity} outside [0, 1)")
+    perigee_alt = sma_km * (1.0 - eccentricity) - R_EARTH_KM
+    if not perigee_alt > 0.0:
+        return ("perigee_below_surface", f"perigee altitude {perigee_alt:.1f} km (a = {sma_km:.1f} km, "
+                                         f"e = {eccentricity}) is below the Earth's surface")
+    return None
+
 _CATNUM_RE = re.compile(r"^(?: *\d+|[A-HJ-NP-Z]\d{4})$")
-_EPOCH_RE = re.compile(r"^\d{2}[ \d]{2}\d\.\d{8}$")
+# fields may be padded with leading blanks, never have a blank between digits
+_EPOCH_RE = re.compile(r"^\d{2}(?:\d{3}| \d{2}|  \d)\.\d{8}$")
 _NDOT_RE = re.compile(r"^[ +-]\.\d{8}$")
 _IMPLIED_RE = re.compile(r"^([ +-])(\d{5})([ +-])(\d)$")
-_ANGLE_RE = re.compile(r"^[ \d]{2}\d\.\d{4}$")
+_ANGLE_RE = re.compile(r"^(?:\d{3}| \d{2}|  \d)\.\d{4}$")
 _ECC_RE = re.compile(r"^\d{7}$")
 _MM_RE = re.compile(r"^[ \d]\d\.\d{8}$")
-_REV_RE = re.compile(r"^[ \d]{4}\d$")
-_ELNUM_RE = re.compile(r"^[ \d]{3}\d$")
+_REV_RE = re.compile(r"^ *\d+$")  # 5 columns (slice)
+_ELNUM_RE = re.compile(r"^ *\d+$")  # 4 columns (slice)
 
 # (slice, regex, field description) for each line
 _L1_FIELDS = (
@@ -217,6 +263,10 @@ def row_from_lines(line1: str, line2: str, name: str | None, source: str, lineno
         return ("sgp4_error", derived)
     sma_km, n_brouwer = derived
     epoch = _tle_epoch_ns(line1)
+    ecc = float("0." + line2[26:33])
+    bad = plausibility(epoch, ecc, sma_km)
+    if bad is not None:
+        return bad
     return {
         "norad_id": _catnum(line1[2:7]),
         "epoch": epoch,
@@ -225,7 +275,7 @@ def row_from_lines(line1: str, line2: str, name: str | None, source: str, lineno
         "intldes": line1[9:17].strip(),
         "mean_motion_rev_per_day": float(line2[52:63]),
         "mean_motion_brouwer_rev_per_day": n_brouwer,
-        "eccentricity": float("0." + line2[26:33]),
+        "eccentricity": ecc,
         "inclination_deg": float(line2[8:16]),
         "raan_deg": float(line2[17:25]),
         "argp_deg": float(line2[34:42]),
@@ -330,11 +380,15 @@ def parse_tle_lines(
                 col.read()
                 return
         col.read()
-        problems = validate_tle_pair(l1, l2)
+        try:
+            problems = validate_tle_pair(l1, l2)
+            row = None if problems else row_from_lines(l1, l2, name, source, l1no)
+        except (ValueError, OverflowError, ArithmeticError, IndexError) as exc:  # never one record's fault to abort
+            col.reject(l1no, "parse_error", f"unparsable element set: {type(exc).__name__}: {exc}", l1)
+            return
         if problems:
             col.reject(l1no, problems[0][0], "; ".join(p[1] for p in problems), l1)
             return
-        row = row_from_lines(l1, l2, name, source, l1no)
         if isinstance(row, tuple):
             col.reject(l1no, row[0], row[1], l1)
             return
@@ -379,7 +433,7 @@ def parse_tle_lines(
 
 def parse_tle_text(text: str, source: str = "<text>", fmt: str = "auto", **kw) -> tuple[pd.DataFrame, IngestReport]:
     """Parse TLE text (see :func:`parse_tle_lines` for ``fmt`` and keywords)."""
-    return parse_tle_lines(text.splitlines(), source, fmt, **kw)
+    return parse_tle_lines(split_lines(text), source, fmt, **kw)
 
 
 def read_text_file(path: str | Path) -> str:
