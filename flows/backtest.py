@@ -15,10 +15,13 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
+from leonid_core.backtest.cb_source import CB_SOURCES, check_cb_source
 from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from tasks import report_tasks as rep
+from tasks.cb_comparison_tasks import comparison_table2, run_name, write_cb_comparisons
+from tasks.testset_tasks import write_test_set
 
 STAGES = ["ingest", "cb", "propagate", "score"]
 
@@ -26,8 +29,14 @@ STAGES = ["ingest", "cb", "propagate", "score"]
 def backtest(executor, histories: str | None = None, out: str | None = None, scenarios=("historical",), dispersions=(0.08,),
              cases: int = 20, predictive_cases: int | None = None, lookback_days: float = 30.0,
              lead_days: float = 365.0, n_boot: int = 100, norad_ids=None, artefacts: str | None = None,
-             figures: bool = True, lookback_study: list[float] | None = None) -> dict:
+             figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
+             discos: str | None = None, compare_cb_sources: bool = False) -> dict:
     """Run the backtest on ``executor`` (see module docstring); returns the summary dict.
+
+    ``cb_source``: ``tle`` (C_B estimated from the element sets) or ``discos`` (2.2 xSectAvg /
+    mass from the DISCOS table ``discos``; objects without mass/area excluded with the reason).
+    ``compare_cb_sources``: both sources in one run over the same set-ups, plus the comparison
+    report (``cb_comparison.*``: per-object CRPS of both, the ratio of median CRPS, Table 2 rows).
 
     ``lookback_study``: C_B lookback windows [days] for the whitepaper's Figure 11 study: the
     historical scenario with each window over the same dispersion sweep, each at its
@@ -44,30 +53,39 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
     ingested = stages.ingest_stage(executor, store, counter, histories, norad_ids)
     cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days, sw_params)
     log.info("backtest: %d objects ingested, %d set up", len(ingested), len(cb_keys))
+    sources = list(CB_SOURCES) if compare_cb_sources else [check_cb_source(cb_source)]
+    catalog, discos_summary = (stages.discos_cb_stage(counter, cb_keys, discos) if "discos" in sources
+                               else ({}, None))
     runs: dict[str, list] = {}
-    for scenario in scenarios:
-        n = int(predictive_cases) if (scenario == "predictive" and predictive_cases) else int(cases)
-        runs[scenario] = []
-        for d in dispersions:
-            pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n,
-                                        lookback_days, sw_params)
-            sk = stages.score_stage(executor, store, counter, pk, scenario, float(d), n_boot)
-            runs[scenario].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk, "cases": n})
-            log.info("backtest: %s d=%g: %d objects scored", scenario, d, len(pk))
+    for src in sources:
+        for scenario in scenarios:
+            n = int(predictive_cases) if (scenario == "predictive" and predictive_cases) else int(cases)
+            name = run_name(scenario, src, len(sources) > 1)
+            runs[name] = []
+            for d in dispersions:
+                pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n,
+                                            lookback_days, sw_params, catalog_cb=catalog, cb_source=src)
+                sk = stages.score_stage(executor, store, counter, pk, scenario, float(d), n_boot, cb_source=src)
+                runs[name].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk, "cases": n,
+                                   "cb_source": src})
+                log.info("backtest: %s d=%g (C_B %s): %d objects scored", scenario, d, src, len(pk))
 
     def example(out_dir: Path) -> None:
         """Figure 8: the object with the median CRPS, first scenario, at its CvM-optimal d."""
-        scenario = next(iter(runs), None)
-        entries = [e for e in runs.get(scenario, []) if e["score_key"]]
+        name = next(iter(runs), None)
+        entries = [e for e in runs.get(name, []) if e["score_key"]]
         if not entries:
             return
         best = min(entries, key=lambda e: (store.read_json("score", e["score_key"], "summary")["cvm"],
                                            e["dispersion"]))
+        scenario = store.read_json("score", best["score_key"], "summary")["scenario"]
         sc = store.read_table("score", best["score_key"], "scores")
         mid = sc.iloc[(sc["crps_days"] - sc["crps_days"].median()).abs().argsort().iloc[0]]
-        rep.example_propagation_figure(store, cb_keys[int(mid["norad_id"])], scenario, best["dispersion"],
+        nid = int(mid["norad_id"])
+        rep.example_propagation_figure(store, cb_keys[nid], scenario, best["dispersion"],
                                        best["cases"], sw_params["space_weather_file"],
-                                       out_dir / "example_propagation.png", lookback_days)
+                                       out_dir / "example_propagation.png", lookback_days,
+                                       catalog_cb=catalog.get(nid) if best["cb_source"] != "tle" else None)
 
     study = []
     for lb in lookback_study or []:
@@ -87,6 +105,13 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
 
     outputs = rep.write_backtest_outputs(store, out, runs, figures=figures, example_history=example,
                                          cb_keys=cb_keys)
+    test_set = write_test_set(store, out, ingested, cb_keys, catalog, figures=figures)
+    comparison = []
+    if compare_cb_sources:
+        comparison = write_cb_comparisons(store, out, scenarios, outputs["per_scenario"], n_boot=n_boot,
+                                          figures=figures)
+        outputs["table2"] = comparison_table2(outputs["table2"], comparison)
+        rep.write_table2(out, outputs["table2"])
     if study:
         rep.summary_json(Path(out) / "lookback_study.json", {"lookback_study": study})
         if figures:
@@ -112,6 +137,10 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
         "objects": outputs["objects"],
         "table2": outputs["table2"],
         "lookback_days": float(lookback_days),
+        "cb_source": "tle,discos" if compare_cb_sources else sources[0],
+        "discos": discos_summary,
+        "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
+        "test_set": test_set,
         "lookback_study": [{k: v for k, v in r.items() if k != "sweep"} for r in study],
         "lead_days": float(lead_days),
         "space_weather": sw_params,
@@ -159,7 +188,9 @@ def backtest_flow(histories: str | None = None, out: str | None = None, scenario
                   dispersions: list[float] = [0.08], cases: int = 20,  # noqa: B006
                   predictive_cases: int | None = None, lookback_days: float = 30.0, lead_days: float = 365.0,
                   n_boot: int = 100, norad_ids: list[int] | None = None, artefacts: str | None = None,
-                  figures: bool = True, lookback_study: list[float] | None = None) -> dict:
+                  figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
+                  discos: str | None = None, compare_cb_sources: bool = False) -> dict:
     """Backtest flow (Prefect): see :func:`backtest`."""
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,
-                    lookback_days, lead_days, n_boot, norad_ids, artefacts, figures, lookback_study)
+                    lookback_days, lead_days, n_boot, norad_ids, artefacts, figures, lookback_study,
+                    cb_source, discos, compare_cb_sources)

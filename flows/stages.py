@@ -45,16 +45,42 @@ def ingest_stage(executor, store, counter, histories: str | None, norad_ids=None
     entries, index, report = resolve_histories_dir(root, norad_ids=norad_ids)
     for p in report.object_problems:
         counter.exclude("ingest", str(p.norad_id if p.norad_id is not None else p.source), p.reason)
-    decay_by_id = index.set_index("norad_id")["decay_date"]
-    items, decay = [], {}
+    by_id = index.set_index("norad_id")
+    decay_by_id = by_id["decay_date"]
+    items, decay, described = [], {}, {}
     for e in entries:
         dd = decay_by_id.get(e.norad_id)
         decay[e.norad_id] = None if dd is None or pd.isna(dd) else float(decay_date_to_mjd(dd))
+        described[e.norad_id] = {c: _text(by_id[c].get(e.norad_id)) for c in ("object_name", "object_type")
+                                 if c in by_id}
         items.append({"params": {"norad_id": e.norad_id, "format": e.fmt, "sha": file_fingerprint(e.path)},
                       "inputs": {"path": str(e.path)}, "item": str(e.norad_id)})
     res = executor.map_steps(bt.ingest_object, store, items, batch_size=_batch(executor, "ingest", len(items)),
                              counter=counter, progress_key="ingest-progress")
-    return {int(r.item): {"key": r.key, "decay_mjd": decay[int(r.item)]} for r in res if r.ok}
+    return {int(r.item): {"key": r.key, "decay_mjd": decay[int(r.item)], **described[int(r.item)]}
+            for r in res if r.ok}
+
+
+def _text(v) -> str | None:
+    return None if v is None or pd.isna(v) or not str(v).strip() else str(v).strip()
+
+
+def discos_cb_stage(counter, cb_keys: dict[int, str], discos: str | None) -> tuple[dict[int, float], dict]:
+    """The DISCOS C_B (2.2 xSectAvg / mass) of the set-up objects -> ({norad_id: C_B m^2/kg}, summary).
+
+    Objects without a usable mass and average cross-section (or absent from the table) are
+    excluded from the DISCOS runs with that reason (counted in ``counter``)."""
+    from leonid_core.catalog.satcat import load_discos_cb
+
+    if not discos:
+        raise ValueError("C_B source 'discos' needs a DISCOS object table (--discos FILE; "
+                         "Parquet/CSV with satno, mass [kg], xSectAvg [m^2])")
+    cat = load_discos_cb(discos, norad_ids=sorted(cb_keys))
+    for nid, reason in zip(cat.problems["norad_id"], cat.problems["reason"]):
+        counter.exclude("propagate", f"{int(nid)}:discos",
+                        f"no DISCOS C_B ({reason}); excluded from the catalog-C_B (discos) runs")
+    summary = {**cat.summary(), "sha": file_fingerprint(discos), "n_objects_asked": len(cb_keys)}
+    return cat.as_mapping(), summary
 
 
 def cb_stage(executor, store, counter, ingested: dict[int, dict], lead_days: float = 365.0,
@@ -70,13 +96,24 @@ def cb_stage(executor, store, counter, ingested: dict[int, dict], lead_days: flo
 
 
 def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario: str, dispersion: float,
-                    cases: int, lookback_days: float = 30.0, sw_params: dict | None = None) -> dict[int, str]:
-    """One propagate artefact per object -> {norad_id: propagate key}."""
+                    cases: int, lookback_days: float = 30.0, sw_params: dict | None = None,
+                    catalog_cb: dict[int, float] | None = None, cb_source: str = "tle") -> dict[int, str]:
+    """One propagate artefact per object -> {norad_id: propagate key}.
+
+    ``cb_source`` other than ``tle`` (e.g. ``discos``): only the objects of ``catalog_cb``
+    ({norad_id: C_B [m^2/kg]}), each with its catalog C_B in its key (the caller reports the
+    objects without one); the TLE keys stay as they were.
+    """
     sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params())
     params = {"scenario": scenario, "dispersion": float(dispersion), "cases": int(cases),
               "lookback_days": float(lookback_days), **sw_key}
-    items = [{"params": params, "inputs": sw_in, "upstream": {"cb": k}, "item": f"{nid}:{scenario}:{dispersion:g}"}
-             for nid, k in sorted(cb_keys.items())]
+    if cb_source == "tle":
+        objects = [(nid, k, params, "") for nid, k in sorted(cb_keys.items())]
+    else:
+        objects = [(nid, k, {**params, "cb_source": cb_source, "catalog_cb_m2_per_kg": float(catalog_cb[nid])},
+                    f":{cb_source}") for nid, k in sorted(cb_keys.items()) if nid in (catalog_cb or {})]
+    items = [{"params": p, "inputs": sw_in, "upstream": {"cb": k}, "item": f"{nid}:{scenario}:{dispersion:g}{tag}"}
+             for nid, k, p, tag in objects]
     res = executor.map_steps(bt.propagate_object, store, items,
                              batch_size=_batch(executor, "propagate", len(items)), counter=counter,
                              progress_key="propagate-progress")
@@ -84,12 +121,14 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
 
 
 def score_stage(executor, store, counter, propagate_keys: dict[int, str], scenario: str, dispersion: float,
-                n_boot: int = 100, label: str = "") -> str | None:
+                n_boot: int = 100, label: str = "", cb_source: str = "tle") -> str | None:
     """One score artefact over all objects -> its key (None when no object survived)."""
     if not propagate_keys:
         return None
-    item = {"params": {"scenario": scenario, "dispersion": float(dispersion), "n_boot": int(n_boot)},
-            "upstream": {"propagate": [propagate_keys[n] for n in sorted(propagate_keys)]},
-            "item": label or f"{scenario}:{dispersion:g}"}
+    params = {"scenario": scenario, "dispersion": float(dispersion), "n_boot": int(n_boot)}
+    if cb_source != "tle":
+        params["cb_source"] = cb_source
+    item = {"params": params, "upstream": {"propagate": [propagate_keys[n] for n in sorted(propagate_keys)]},
+            "item": label or f"{scenario}:{dispersion:g}" + ("" if cb_source == "tle" else f":{cb_source}")}
     res = executor.map_steps(bt.score_run, store, [item], counter=counter)
     return res[0].key

@@ -36,7 +36,7 @@ from tasks.artefact_tasks import is_transient_error, stage_task
 # each stage's entry modules; what they import is included by code_version
 INGEST_VERSION = code_version("leonid_core.io.tle_store")
 CB_VERSION = code_version("leonid_core.backtest.predict")
-PROPAGATE_VERSION = code_version("leonid_core.backtest.predict")
+PROPAGATE_VERSION = code_version("leonid_core.backtest.predict", "leonid_core.backtest.cb_source")
 SCORE_VERSION = code_version("leonid_core.backtest.report")
 
 
@@ -125,16 +125,25 @@ def load_setup(store: ArtefactStore, key: str):
 
 @stage_task("propagate", code_version=PROPAGATE_VERSION, exclude_on=(ObjectExcluded,))
 def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
-    """All dispersed cases of one object for one scenario (upstream: cb) -> predictions."""
+    """All dispersed cases of one object for one scenario (upstream: cb) -> predictions.
+
+    ``params["cb_source"]`` (absent = ``tle``): ``discos`` propagates with the object's catalog
+    C_B ``params["catalog_cb_m2_per_kg"]`` instead of the TLE estimate (part of the key)."""
+    from leonid_core.backtest.cb_source import DEFAULT_CB_SOURCE, catalog_cb_estimate, check_cb_source
     from leonid_core.backtest.predict import predict_object
     from leonid_core.io.msfc_files import default_archive
 
     setup = load_setup(store, upstream["cb"])
+    cb_source = check_cb_source(params.get("cb_source", DEFAULT_CB_SOURCE))
+    cb = None
+    if cb_source != DEFAULT_CB_SOURCE:
+        cb = catalog_cb_estimate(params["catalog_cb_m2_per_kg"], setup.start_mjd, str(setup.norad_id), cb_source)
     out = predict_object(setup, params["scenario"], float(params["dispersion"]), int(params["cases"]),
                          _history(params["space_weather_file"]),
                          archive=default_archive() if params["scenario"] == "predictive" else None,
-                         lookback_days=float(params["lookback_days"]))
-    return {"predictions": out.predictions, "cb": {**out.cb.to_dict(), "space_weather": out.space_weather}}
+                         lookback_days=float(params["lookback_days"]), cb=cb)
+    return {"predictions": out.predictions.assign(cb_source=cb_source),
+            "cb": {**out.cb.to_dict(), "cb_source": cb_source, "space_weather": out.space_weather}}
 
 
 @stage_task("score", code_version=SCORE_VERSION)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from leonid_core.backtest.cb_source import CB_SOURCE_LABELS
 from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.io.atomic import atomic_write_parquet, atomic_write_text
 
@@ -26,10 +27,12 @@ def choose_dispersion(sweep: list[dict]) -> dict:
 
 
 def table2_markdown(rows: list[dict]) -> str:
+    """Table 2 (markdown); rows with a ``label`` (e.g. the catalog-C_B rows) show it after the scenario."""
     lines = ["| Scenario | d (CvM-optimal) | CvM | objects | median CRPS | 90th pct CRPS | median error |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['scenario']} | {100 * r['dispersion']:.0f} % | {r['cvm']:.3f} | {r['n_objects']} | "
+        name = f"{r['scenario']}, {r['label']}" if r.get("label") else r["scenario"]
+        lines.append(f"| {name} | {100 * r['dispersion']:.0f} % | {r['cvm']:.3f} | {r['n_objects']} | "
                      f"{r['median_crps_days']:.1f} d ({r['median_crps_pct']:.1f} %) | {r['p90_crps_days']:.1f} d | "
                      f"{r['median_error_days']:+.1f} d |")
     return "\n".join(lines)
@@ -66,14 +69,17 @@ def write_backtest_outputs(store: ArtefactStore, out_dir: str | Path, runs: dict
                                   "propagation_compute_s": compute_s,
                                   "sweep": [{k: s[k] for k in SUMMARY_FIELDS} for s in sweep],
                                   "chosen_summary": best}
-        table2.append({**{k: best[k] for k in SUMMARY_FIELDS}, "propagation_compute_s": round(compute_s, 1)})
+        src = chosen_entry.get("cb_source", "tle")
+        per_scenario[scenario]["cb_source"] = src
+        table2.append({**{k: best[k] for k in SUMMARY_FIELDS}, "propagation_compute_s": round(compute_s, 1),
+                       "cb_source": src, **({"label": CB_SOURCE_LABELS[src]} if src != "tle" else {})})
         if figures:
-            _figures(store, out, scenario, best, sweep)
+            _figures(store, out, scenario, best, sweep, src)
     if preds:
         atomic_write_parquet(out / "predictions.parquet", pd.concat(preds, ignore_index=True))
     if scores:
         atomic_write_parquet(out / "scores.parquet", pd.concat(scores, ignore_index=True))
-    atomic_write_text(out / "table2.md", table2_markdown(table2) + "\n")
+    write_table2(out, table2)
     objects = {}
     if cb_keys:
         ob = objects_table(store, cb_keys)
@@ -108,12 +114,19 @@ def objects_table(store: ArtefactStore, cb_keys: dict[int, str]) -> pd.DataFrame
     return df
 
 
-def _figures(store, out: Path, scenario: str, best: dict, sweep: list[dict]) -> None:
+def write_table2(out_dir: str | Path, rows: list[dict]) -> None:
+    """OUTDIR/table2.md from Table 2 rows."""
+    atomic_write_text(Path(out_dir) / "table2.md", table2_markdown(rows) + "\n")
+
+
+def _figures(store, out: Path, name: str, best: dict, sweep: list[dict], cb_source: str = "tle") -> None:
     from leonid_core.plotting.backtest import plot_calibration, plot_dispersion_sweep, plot_score_histograms
 
     sc = store.read_table("score", best["score_key"], "scores")
     d = best["dispersion"]
-    title = f"{scenario}, d = {100 * d:.0f} %, {best['n_objects']} objects"
+    scenario = name
+    title = (f"{best['scenario']}, d = {100 * d:.0f} %, {best['n_objects']} objects"
+             + ("" if cb_source == "tle" else f", {CB_SOURCE_LABELS[cb_source]}"))
     plot_score_histograms(sc, out / f"{scenario}_scores.png", title=title)
     plot_calibration(sc["rank_percentile"], out / f"{scenario}_calibration.png", best["cvm"], title=title)
     if len(sweep) > 1:
@@ -122,8 +135,11 @@ def _figures(store, out: Path, scenario: str, best: dict, sweep: list[dict]) -> 
 
 
 def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str, dispersion: float, cases: int,
-                               space_weather_file: str, out_png: Path, lookback_days: float = 30.0) -> Path:
-    """Re-run one object's cases with the element history recorded and draw Figure 8."""
+                               space_weather_file: str, out_png: Path, lookback_days: float = 30.0,
+                               catalog_cb: float | None = None) -> Path:
+    """Re-run one object's cases with the element history recorded and draw Figure 8
+    (``catalog_cb`` [m^2/kg]: with that catalog C_B instead of the TLE estimate)."""
+    from leonid_core.backtest.cb_source import catalog_cb_estimate
     from leonid_core.backtest.predict import predict_object
     from leonid_core.plotting.backtest import plot_example_propagation
     from leonid_core.timeutil import mjd_to_iso
@@ -133,8 +149,9 @@ def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str,
     hist = _history(space_weather_file)
     from leonid_core.io.msfc_files import default_archive
 
+    cb = None if catalog_cb is None else catalog_cb_estimate(catalog_cb, setup.start_mjd, str(setup.norad_id))
     p = predict_object(setup, scenario, dispersion, cases, hist, lookback_days=lookback_days, record_history=True,
-                       archive=default_archive() if scenario == "predictive" else None)
+                       archive=default_archive() if scenario == "predictive" else None, cb=cb)
     sets = setup.inst_to_truth.sets
     sets = sets[sets["epoch_mjd"] >= setup.start_mjd - 30]
     t0, t1 = setup.start_mjd - 5, setup.truth_mjd + 60

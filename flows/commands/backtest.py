@@ -40,6 +40,16 @@ def register(sub) -> None:
     p.add_argument("--lookback-study", default=None, metavar="DAYS",
                    help="comma list of C_B lookback windows, e.g. 7,30,365: the historical scenario with "
                         "each over the dispersion sweep (whitepaper Figure 11)")
+    p.add_argument("--cb-source", choices=("tle", "discos"), default="tle",
+                   help="where C_B comes from: tle = estimated from the element sets (default); discos = "
+                        "2.2 xSectAvg / mass from the DISCOS table of --discos (objects without mass/area "
+                        "excluded with that reason)")
+    p.add_argument("--discos", default=None, metavar="FILE",
+                   help="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2]); your own copy, "
+                        "see README 'DISCOS'")
+    p.add_argument("--compare-cb-sources", action="store_true",
+                   help="run both C_B sources on the same set-ups and write the comparison report "
+                        "(cb_comparison.json/.parquet, <scenario>_cb_comparison.png, Table 2 rows); needs --discos")
     p.add_argument("--norad-ids", default=None, help="comma list: only these objects")
     p.add_argument("--n-boot", type=int, default=100, help="bootstrap resamples per object (default 100)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -81,7 +91,13 @@ def run(args) -> int:
     dispersions = parse_dispersions(args.dispersion)
     histories = Path(args.histories) if args.histories else embedded_sample_dir()
     ids = [int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None
+    if (args.cb_source == "discos" or args.compare_cb_sources) and not args.discos:
+        raise ValueError("--cb-source discos and --compare-cb-sources need --discos FILE (a DISCOS object table)")
+    if args.discos and not Path(args.discos).is_file():
+        raise ValueError(f"--discos: {args.discos} is not a file")
     common = dict(histories=str(histories), out=args.out, cases=args.cases,
+                  cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
+                  compare_cb_sources=bool(args.compare_cb_sources),
                   predictive_cases=args.predictive_cases, lookback_days=args.lookback_days,
                   n_boot=args.n_boot, norad_ids=ids, artefacts=args.artefacts, figures=not args.no_figures,
                   lookback_study=[float(x) for x in args.lookback_study.split(",")] if args.lookback_study else None)
@@ -138,6 +154,8 @@ def _print_table(summary: dict, out: str) -> None:
           f"{'CvM':>6} {'compute':>8}")
     for r in summary["table2"]:
         crps = f"{r['median_crps_days']:.1f} d ({r['median_crps_pct']:.1f}%)"
+        if r.get("label"):
+            print(f"  {r['label']}:")
         print(f"{r['scenario']:<12} {100 * r['dispersion']:>4.0f}% {r['n_objects']:>7} {crps:>18} "
               f"{r['p90_crps_days']:>7.1f} d {r['median_error_days']:>+8.1f} d {r['cvm']:>6.3f} "
               f"{r.get('propagation_compute_s', float('nan')):>7.0f}s")
@@ -146,6 +164,10 @@ def _print_table(summary: dict, out: str) -> None:
     for r in summary.get("lookback_study") or []:
         print(f"lookback {r['label']:>6}: median CRPS {r['median_crps_days']:.1f} d at d = {100 * r['dispersion']:.0f}% "
               f"(CvM {r['cvm']:.3f}, {r['n_objects']} objects)")
+    for c in summary.get("cb_comparison") or []:
+        print(f"C_B comparison ({c['scenario']}): {c['n_common']} objects with both; median CRPS "
+              f"{c['median_crps_days_tle']:.1f} d (TLE) vs {c['median_crps_days_discos']:.1f} d (DISCOS): "
+              f"ratio {c['ratio_median_crps']:.2f}")
     if summary.get("excluded"):
         print(f"excluded: {len(summary['excluded'])} (reasons in {Path(out) / 'summary.json'})")
     print(f"runtime {summary['runtime_s']:.1f} s; outputs in {out}")

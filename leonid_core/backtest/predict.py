@@ -282,9 +282,15 @@ def predict_object(
     lookback_days: float = DEFAULT_LOOKBACK_DAYS,
     max_duration_days: float | None = None,
     record_history: bool = False,
+    cb: CbEstimate | None = None,
 ) -> ObjectPrediction:
-    """C_B for the scenario, the dispersed cases, the scenario's space weather, propagation."""
-    cb = cb_for_scenario(setup, scenario, lookback_days)
+    """C_B for the scenario, the dispersed cases, the scenario's space weather, propagation.
+
+    ``cb``: a C_B from elsewhere (e.g. a catalog, :func:`leonid_core.backtest.cb_source.catalog_cb_estimate`)
+    used instead of the scenario's estimate from the element sets.
+    """
+    if cb is None:
+        cb = cb_for_scenario(setup, scenario, lookback_days)
     cases = sample_cases(setup.norad_id, scenario, n_dispersed, dispersion)  # case 0 nominal
     try:
         sw = scenario_space_weather(scenario, history, setup.start_mjd, cases.flux_k, archive)
