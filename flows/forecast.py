@@ -17,9 +17,14 @@ from tasks.forecast_tasks import forecast_object_step
 
 def forecast(executor, histories: str | None = None, watch_list: str | None = None, at: str | None = None,
              cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
-             out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None) -> dict:
+             out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
+             cb_source: str = "tle", discos: str | None = None) -> dict:
     """Latest TLEs -> C_B -> the MSFC forecast published by ``at`` (default: now, UTC) ->
-    the deorbit distribution per object. Objects that cannot be forecast are listed with why."""
+    the deorbit distribution per object. Objects that cannot be forecast are listed with why.
+
+    ``cb_source="discos"``: C_B = 2.2 xSectAvg / mass from the DISCOS table ``discos`` instead of
+    the TLE estimate (objects without mass/area are listed as not forecast, with the reason)."""
+    from leonid_core.backtest.cb_source import check_cb_source
     from flows.ingest import fetch_latest_histories
     from leonid_core.timeutil import to_mjd
 
@@ -37,12 +42,19 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     at_mjd = float(to_mjd(at)) if at else float(to_mjd(dt.datetime.now(dt.timezone.utc).replace(tzinfo=None)))
     ingested = stages.ingest_stage(executor, store, counter, histories, ids or None)
     sw_key, sw_in = bt.split_sw(bt.space_weather_params())
+    catalog, discos_summary = None, None
+    if check_cb_source(cb_source) != "tle":
+        catalog, discos_summary = stages.discos_cb_stage(counter, {n: v["key"] for n, v in ingested.items()}, discos,
+                                                         stage="forecast", runs="forecasts")
     items = [{"params": {"norad_id": nid, "at_mjd": at_mjd, "cases": int(cases), "dispersion": float(dispersion),
-                         "lookback_days": lookback_days, **sw_key},
-              "inputs": sw_in, "upstream": {"ingest": v["key"]}, "item": str(nid)} for nid, v in sorted(ingested.items())]
+                         "lookback_days": lookback_days, **sw_key,
+                         **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid]})},
+              "inputs": sw_in, "upstream": {"ingest": v["key"]}, "item": str(nid)} for nid, v in sorted(ingested.items())
+             if catalog is None or nid in catalog]
     res = executor.map_steps(forecast_object_step, store, items, counter=counter, progress_key="forecast-progress")
     forecasts = [store.read_json("forecast", r.key, "summary") for r in res if r.ok]
-    summary = {"at": at or "now", "at_mjd": at_mjd, "forecasts": forecasts, **counter.summary()}
+    summary = {"at": at or "now", "at_mjd": at_mjd, "cb_source": cb_source, "discos": discos_summary,
+               "forecasts": forecasts, **counter.summary()}
     if out:
         from tasks.report_tasks import summary_json
 
@@ -59,6 +71,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
 @flow(name="leonid-forecast", task_runner=default_task_runner())
 def forecast_flow(histories: str | None = None, watch_list: str | None = None, at: str | None = None,
                   cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
-                  out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None) -> dict:
+                  out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
+                  cb_source: str = "tle", discos: str | None = None) -> dict:
     return forecast(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days, out, artefacts,
-                    norad_ids)
+                    norad_ids, cb_source, discos)

@@ -65,11 +65,12 @@ def _text(v) -> str | None:
     return None if v is None or pd.isna(v) or not str(v).strip() else str(v).strip()
 
 
-def discos_cb_stage(counter, cb_keys: dict[int, str], discos: str | None) -> tuple[dict[int, float], dict]:
-    """The DISCOS C_B (2.2 xSectAvg / mass) of the set-up objects -> ({norad_id: C_B m^2/kg}, summary).
+def discos_cb_stage(counter, cb_keys: dict[int, str], discos: str | None, stage: str = "propagate",
+                    runs: str = "catalog-C_B (discos) runs") -> tuple[dict[int, float], dict]:
+    """The DISCOS C_B (2.2 xSectAvg / mass) of the objects of ``cb_keys`` -> ({norad_id: C_B m^2/kg}, summary).
 
     Objects without a usable mass and average cross-section (or absent from the table) are
-    excluded from the DISCOS runs with that reason (counted in ``counter``)."""
+    excluded from the ``runs`` with that reason (counted in ``counter`` under ``stage``)."""
     from leonid_core.catalog.satcat import load_discos_cb
 
     if not discos:
@@ -77,8 +78,7 @@ def discos_cb_stage(counter, cb_keys: dict[int, str], discos: str | None) -> tup
                          "Parquet/CSV with satno, mass [kg], xSectAvg [m^2])")
     cat = load_discos_cb(discos, norad_ids=sorted(cb_keys))
     for nid, reason in zip(cat.problems["norad_id"], cat.problems["reason"]):
-        counter.exclude("propagate", f"{int(nid)}:discos",
-                        f"no DISCOS C_B ({reason}); excluded from the catalog-C_B (discos) runs")
+        counter.exclude(stage, f"{int(nid)}:discos", f"no DISCOS C_B ({reason}); excluded from the {runs}")
     summary = {**cat.summary(), "sha": file_fingerprint(discos), "n_objects_asked": len(cb_keys)}
     return cat.as_mapping(), summary
 

@@ -18,6 +18,11 @@ def register(sub) -> None:
     p.add_argument("--cases", type=int, default=100, help="dispersed cases (default 100)")
     p.add_argument("--dispersion", type=float, default=0.10, help="drag dispersion d (default 0.10)")
     p.add_argument("--lookback-days", type=float, default=30.0, help="C_B lookback (default 30; 0 = all data)")
+    p.add_argument("--cb-source", choices=("tle", "discos"), default="tle",
+                   help="tle = C_B estimated from the element sets (default); discos = 2.2 xSectAvg / mass "
+                        "from the DISCOS table of --discos")
+    p.add_argument("--discos", default=None, metavar="FILE",
+                   help="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
     p.add_argument("--out", default=None, help="write OUT/forecast.json")
     p.add_argument("--json", action="store_true")
     add_runtime_arguments(p)
@@ -26,6 +31,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     import json
+    from pathlib import Path
 
     from flows.commands.backtest import embedded_sample_dir
     from flows.runtime import configure_prefect_env, run_flow
@@ -33,10 +39,13 @@ def run(args) -> int:
     configure_prefect_env()
     from flows.forecast import forecast, forecast_flow
 
+    if args.cb_source == "discos" and not args.discos:
+        raise ValueError("--cb-source discos needs --discos FILE (a DISCOS object table)")
     histories = args.histories or (None if args.watch_list else str(embedded_sample_dir()))
     params = dict(histories=histories, watch_list=args.watch_list, at=args.at, cases=args.cases,
                   dispersion=args.dispersion, lookback_days=args.lookback_days or None, out=args.out,
-                  artefacts=args.artefacts,
+                  artefacts=args.artefacts, cb_source=args.cb_source,
+                  discos=str(Path(args.discos).resolve()) if args.discos else None,
                   norad_ids=[int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None)
     s = run_flow(forecast_flow, params, impl=forecast, no_prefect=args.no_prefect, runner=args.runner,
                  dask_address=args.dask_address, n_workers=args.workers)

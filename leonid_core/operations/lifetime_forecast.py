@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from leonid_core.backtest.cb_source import catalog_cb_estimate
 from leonid_core.backtest.predict import mean_elements_from_row
 from leonid_core.drag.estimation import instantaneous_cb
 from leonid_core.drag.filtering import estimate_cb
@@ -40,6 +41,7 @@ class LifetimeForecast:
     flux_k: np.ndarray
     space_weather: str
     max_days: float
+    cb_source: str = "tle"
 
     def summary(self) -> dict:
         d = self.deorbit_mjd
@@ -50,7 +52,8 @@ class LifetimeForecast:
         life = (d - self.epoch_mjd) / 365.25
         return {
             "norad_id": self.norad_id, "at": mjd_to_iso(self.at_mjd), "element_set_epoch": mjd_to_iso(self.epoch_mjd),
-            "cb_m2_per_kg": self.cb_m2_per_kg, "cb_sigma_m2_per_kg": self.cb_sigma_m2_per_kg,
+            "cb_m2_per_kg": self.cb_m2_per_kg, "cb_source": self.cb_source,
+            "cb_sigma_m2_per_kg": self.cb_sigma_m2_per_kg if np.isfinite(self.cb_sigma_m2_per_kg) else None,
             "n_cases": int(d.size), "nominal_deorbit": mjd_to_iso(d[0])[:10] if fin[0] else None,
             "deorbit_quantiles": q,
             "median_lifetime_years": float(np.median(np.where(fin, life, np.inf))),
@@ -63,8 +66,12 @@ class LifetimeForecast:
 
 def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, *, archive=None,
                     n_dispersed: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
-                    max_days: float = 25 * 365.25) -> LifetimeForecast:
-    """See the module docstring. Raises :class:`ForecastNotPossible` with the reason."""
+                    max_days: float = 25 * 365.25, catalog_cb_m2_per_kg: float | None = None,
+                    cb_source: str = "tle") -> LifetimeForecast:
+    """See the module docstring. Raises :class:`ForecastNotPossible` with the reason.
+
+    ``catalog_cb_m2_per_kg`` (with ``cb_source``, e.g. ``discos``): propagate with this catalog
+    C_B instead of the estimate from the element sets (sigma unknown)."""
     from leonid_core.spaceweather.solar_forecast import contemporary_forecast
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
@@ -76,12 +83,15 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
     row = t.iloc[-1]
     if float(row["sma_alt_km"]) < 300.0:
         raise ForecastNotPossible(f"object {norad_id}: already below 300 km mean SMA altitude")
-    sw_obs = HistoricalSpaceWeather(history)
-    inst = instantaneous_cb(t["line1"], t["line2"], sw_obs, epoch_mjd=t["epoch_mjd"].to_numpy(float),
-                            object_id=str(norad_id))
-    cb = estimate_cb(inst, at_mjd=float(row["epoch_mjd"]), lookback_days=lookback_days)
-    if not cb.converged:
-        raise ForecastNotPossible(f"object {norad_id}: C_B did not converge: {cb.reason}")
+    if catalog_cb_m2_per_kg is not None:
+        cb = catalog_cb_estimate(catalog_cb_m2_per_kg, float(row["epoch_mjd"]), str(norad_id), cb_source)
+    else:
+        sw_obs = HistoricalSpaceWeather(history)
+        inst = instantaneous_cb(t["line1"], t["line2"], sw_obs, epoch_mjd=t["epoch_mjd"].to_numpy(float),
+                                object_id=str(norad_id))
+        cb = estimate_cb(inst, at_mjd=float(row["epoch_mjd"]), lookback_days=lookback_days)
+        if not cb.converged:
+            raise ForecastNotPossible(f"object {norad_id}: C_B did not converge: {cb.reason}")
     cases = sample_cases(norad_id, "predictive", n_dispersed, dispersion)
     start = float(row["epoch_mjd"])
     sw = contemporary_forecast(start, flux_k=cases.flux_k, archive=archive, history=history)
@@ -90,4 +100,4 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
     d = np.where(res.status == STATUS_DEORBITED, res.deorbit_mjd, np.nan)
     return LifetimeForecast(int(norad_id), float(at_mjd), start, float(cb.cb_m2_per_kg),
                             float(cb.cb_sigma_m2_per_kg), d, cases.scale, cases.flux_k, sw.description,
-                            float(max_days))
+                            float(max_days), "tle" if catalog_cb_m2_per_kg is None else cb_source)
