@@ -71,7 +71,7 @@ def discos_cb_stage(counter, cb_keys: dict[int, str], discos: str | None, stage:
 
     Objects without a usable mass and average cross-section (or absent from the table) are
     excluded from the ``runs`` with that reason (counted in ``counter`` under ``stage``)."""
-    from leonid_core.catalog.satcat import load_discos_cb
+    from leonid_core.catalog.discos import load_discos_cb
 
     if not discos:
         raise ValueError("C_B source 'discos' needs a DISCOS object table (--discos FILE; "

@@ -4,7 +4,7 @@
             (:mod:`leonid_core.drag.filtering`, the window the scenario defines).
 ``discos``  the catalog value the DRAMA / DAS users of the whitepaper's "Comparison against
             other Lifetime Tools" take: ``C_B = 2.2 * xSectAvg / mass`` [m^2/kg] from an ESA
-            DISCOS object table (:func:`leonid_core.catalog.satcat.load_discos_cb`), the same
+            DISCOS object table (:func:`leonid_core.catalog.discos.load_discos_cb`), the same
             for every scenario; objects without a usable mass and average cross-section have
             no such C_B and are excluded with that reason.
 
