@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 import shutil
-import urllib.error
+
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +13,7 @@ import pytest
 from leonid_core.spaceweather import msfc
 
 from leonid_core.io import msfc_files as msfc_io
+from leonid_core.io.http import DownloadError
 from leonid_core.spaceweather.msfc import MsfcFormatError
 from leonid_core.timeutil import datetime64_to_mjd, to_mjd
 
@@ -195,7 +196,7 @@ class FakeWeb:
         self.requests.append(url)
         if url in self.pages:
             return self.pages[url]
-        raise urllib.error.HTTPError(url, 404, "Not Found", {}, None)
+        raise DownloadError(url, "HTTP 404 Not Found", 404)
 
 
 def test_candidate_urls_follow_the_msfc_pattern():

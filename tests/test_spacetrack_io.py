@@ -5,7 +5,7 @@ that serves recorded replies from tests/data/tle/spacetrack (login, modeldef, gp
 satcat, decay; element sets are real Space-Track records from the shared data).  Time is
 simulated: the client's rush throttles and our sliding-window limiter read a fake clock
 that only advances when they ask to sleep, so rate-limit behaviour is tested in ms.
-CelesTrak: the fetcher is replaced by one that serves tests/data/tle/celestrak files.
+CelesTrak: the opener is replaced by one that serves tests/data/tle/celestrak files.
 """
 
 from __future__ import annotations
@@ -339,35 +339,35 @@ def test_celestrak_formats_agree_and_cache_is_used(tmp_path):
     fetch = RecordedCelesTrak()
     got = {}
     for fmt in ("json", "csv", "tle"):
-        df, rep = ct.fetch_gp(catnr=48252, fmt=fmt, cache_dir=tmp_path, fetcher=fetch)
+        df, rep = ct.fetch_gp(catnr=48252, fmt=fmt, cache_dir=tmp_path, opener=fetch)
         assert rep.n_ok == 1 and rep.n_quarantined == 0
         got[fmt] = df.iloc[0]
     for c in ("epoch", "mean_motion_rev_per_day", "eccentricity", "inclination_deg", "bstar_per_earth_radii"):
         assert got["json"][c] == got["csv"][c] == got["tle"][c], c
     assert len(fetch.urls) == 3
-    ct.fetch_gp(catnr=48252, fmt="json", cache_dir=tmp_path, fetcher=fetch)  # fresh cache: no request
+    ct.fetch_gp(catnr=48252, fmt="json", cache_dir=tmp_path, opener=fetch)  # fresh cache: no request
     assert len(fetch.urls) == 3
-    ct.fetch_gp(catnr=48252, fmt="json", cache_dir=tmp_path, fetcher=fetch, max_age_hours=0)
+    ct.fetch_gp(catnr=48252, fmt="json", cache_dir=tmp_path, opener=fetch, max_age_hours=0)
     assert len(fetch.urls) == 4
     assert (tmp_path / "gp_CATNR-48252.json").read_bytes() == (CT / "gp_CATNR-48252.json").read_bytes()
 
 
 def test_celestrak_group_and_missing_object(tmp_path):
     fetch = RecordedCelesTrak()
-    df, rep = ct.fetch_gp(group="test-group", fmt="tle", fetcher=fetch)  # default cache folder
+    df, rep = ct.fetch_gp(group="test-group", fmt="tle", opener=fetch)  # default cache folder
     assert sorted(df["norad_id"]) == [4814, 48252]
     assert (tmp_path / "leonid-cache" / "celestrak" / "gp_GROUP-test-group.tle").exists()
     with pytest.raises(ct.CelesTrakError, match="No GP data found"):
-        ct.fetch_gp(catnr=4815, cache_dir=tmp_path, fetcher=fetch)
+        ct.fetch_gp(catnr=4815, cache_dir=tmp_path, opener=fetch)
     assert not (tmp_path / "gp_CATNR-4815.json").exists()  # error replies are not cached
-    many, rep = ct.fetch_gp_many([48252, 4815], cache_dir=tmp_path, fetcher=fetch)
+    many, rep = ct.fetch_gp_many([48252, 4815], cache_dir=tmp_path, opener=fetch)
     assert many["norad_id"].tolist() == [48252]
     assert [(p.norad_id, p.reason) for p in rep.object_problems] == [(4815, "CelesTrak has no current GP data")]
 
 
 def test_celestrak_cache_write_is_atomic(tmp_path, monkeypatch):
     fetch = RecordedCelesTrak()
-    ct.fetch_gp(catnr=48252, fmt="tle", cache_dir=tmp_path / "ct", fetcher=fetch)
+    ct.fetch_gp(catnr=48252, fmt="tle", cache_dir=tmp_path / "ct", opener=fetch)
     cached = tmp_path / "ct" / "gp_CATNR-48252.tle"
     before = cached.read_bytes()
     import os
@@ -378,7 +378,7 @@ def test_celestrak_cache_write_is_atomic(tmp_path, monkeypatch):
     monkeypatch.setattr(os, "replace", fail)
     with pytest.raises(OSError):
         ct.fetch_gp_raw(
-            catnr=48252, fmt="tle", cache_dir=tmp_path / "ct", fetcher=lambda u, t: b"garbage that never lands",
+            catnr=48252, fmt="tle", cache_dir=tmp_path / "ct", opener=lambda u, t: b"garbage that never lands",
             max_age_hours=0,
         )
     monkeypatch.undo()

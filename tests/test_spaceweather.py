@@ -520,14 +520,15 @@ def test_load_is_cached_and_sees_replaced_files(tmp_path):
 
 
 class CountingOpener:
+    """The opener contract of leonid_core.io.http: opener(url, timeout_s) -> bytes."""
+
     def __init__(self, payload: bytes):
         self.payload, self.calls = payload, 0
 
-    def __call__(self, url):
+    def __call__(self, url, timeout_s):
+        assert timeout_s > 0
         self.calls += 1
-        import io
-
-        return io.BytesIO(self.payload)
+        return self.payload
 
 
 def test_download_from_file_url_to_cache(tmp_path):
@@ -558,7 +559,7 @@ def test_download_respects_max_age_and_is_atomic(tmp_path):
         swio.download_space_weather(url, cache, opener=CountingOpener(b"<html>503</html>"), max_age_days=0)
     assert p.read_bytes() == before
 
-    def failing(url):
+    def failing(url, timeout_s):
         raise OSError("connection refused")
 
     with pytest.raises(OSError, match="refused"):

@@ -9,17 +9,16 @@ same data repeatedly, so responses are cached (default maximum age 2 h; see
 into place (``os.replace``); error replies ("No GP data found", "Invalid query") are
 never cached.
 
-The HTTP layer is a plain ``fetcher(url, timeout_s) -> bytes`` (default :func:`http_get`,
-stdlib ``urllib``), replaceable for tests and proxies.  Parsing is :mod:`leonid_core.elements.omm` / :mod:`~leonid_core.elements.tle`.
+The HTTP layer is the opener contract of :mod:`leonid_core.io.http`,
+``opener(url, timeout_s) -> bytes`` (default :func:`~leonid_core.io.http.http_get`), replaceable
+for tests and proxies; a failed transfer raises :class:`CelesTrakError` naming the URL.  Parsing is :mod:`leonid_core.elements.omm` / :mod:`~leonid_core.elements.tle`.
 """
 
 from __future__ import annotations
 
 import time
-import urllib.error
 import urllib.parse
-import urllib.request
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 
 import pandas as pd
@@ -30,6 +29,7 @@ from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatEr
 from leonid_core.elements.tidy import empty_tidy_table
 from leonid_core.elements.tle import parse_tle_text
 from leonid_core.io.atomic import atomic_write_bytes
+from leonid_core.io.http import DownloadError, Opener, http_get
 
 __all__ = [
     "CELESTRAK_GP_URL",
@@ -40,7 +40,6 @@ __all__ = [
     "fetch_gp_many",
     "fetch_gp_raw",
     "gp_url",
-    "http_get",
 ]
 
 CELESTRAK_GP_URL = "https://celestrak.org/NORAD/elements/gp.php"
@@ -48,9 +47,6 @@ CELESTRAK_GP_URL = "https://celestrak.org/NORAD/elements/gp.php"
 DEFAULT_MAX_AGE_HOURS = 2.0
 _FORMATS = {"json": "JSON", "csv": "CSV", "tle": "TLE", "3le": "TLE", "2le": "2LE"}
 _EXT = {"json": "json", "csv": "csv", "tle": "tle", "3le": "tle", "2le": "2le"}
-_USER_AGENT = "leonid-lifetime-pipeline/0.1 (python-urllib; caches GP replies for 2 h)"
-
-Fetcher = Callable[[str, float], bytes]
 
 
 class CelesTrakError(RuntimeError):
@@ -74,18 +70,6 @@ def gp_url(catnr: int | None = None, group: str | None = None, fmt: str = "json"
         q = {"GROUP": group}
     q["FORMAT"] = f
     return f"{CELESTRAK_GP_URL}?{urllib.parse.urlencode(q)}"
-
-
-def http_get(url: str, timeout_s: float = 60.0) -> bytes:
-    """GET ``url`` with urllib; HTTP and network errors raise :class:`CelesTrakError`."""
-    req = urllib.request.Request(url, headers={"User-Agent": _USER_AGENT})
-    try:
-        with urllib.request.urlopen(req, timeout=timeout_s) as resp:
-            return resp.read()
-    except urllib.error.HTTPError as exc:
-        raise CelesTrakError(f"{url}: HTTP {exc.code} {exc.reason}") from exc
-    except (urllib.error.URLError, TimeoutError, OSError) as exc:
-        raise CelesTrakError(f"{url}: download failed ({exc})") from exc
 
 
 def default_cache_dir() -> Path:
@@ -117,7 +101,7 @@ def fetch_gp_raw(
     fmt: str = "json",
     cache_dir: str | Path | None = None,
     max_age_hours: float | None = DEFAULT_MAX_AGE_HOURS,
-    fetcher: Fetcher | None = None,
+    opener: Opener | None = None,
     timeout_s: float = 60.0,
 ) -> tuple[bytes, str]:
     """Raw GP reply and its source label (cache path or URL).
@@ -133,7 +117,10 @@ def fetch_gp_raw(
         age_h = (time.time() - path.stat().st_mtime) / 3600.0
         if max_age_hours is None or age_h < max_age_hours:
             return path.read_bytes(), str(path)
-    body = (fetcher or http_get)(url, timeout_s)
+    try:
+        body = (opener or http_get)(url, timeout_s)
+    except OSError as exc:  # DownloadError from the opener contract, or any transfer error
+        raise CelesTrakError(str(exc) if isinstance(exc, DownloadError) else f"{url}: download failed ({exc})") from exc
     err = _error_reply(body)
     if err is not None:
         raise CelesTrakError(f"{url}: {err}")

@@ -17,25 +17,24 @@ first row is issue month - 6), so a 404 page or a file for another month is neve
 stored. Files are written atomically (temporary file in the cache folder, then
 ``os.replace``) under their canonical name (:func:`leonid_core.spaceweather.msfc.issue_file_name`).
 
-The network is reached only through ``opener(url, timeout_s) -> bytes``; the
-default uses :mod:`urllib.request`. Tests inject a fake opener.
+The network is reached only through ``opener(url, timeout_s) -> bytes``, the contract of
+:mod:`leonid_core.io.http` (default: its ``http_get`` accepting at most 2 MB; an issue is ~20 kB).
+Tests inject a fake opener.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.util
-import urllib.error
-import urllib.request
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from leonid_core.io.atomic import atomic_write_bytes
 from leonid_core.io.cache import cache_dir
+from leonid_core.io.http import Opener, http_get
 from leonid_core.spaceweather.msfc import (
     ISSUE_FILE_NAME_RE,
     MONTHS,
@@ -48,24 +47,11 @@ from leonid_core.spaceweather.msfc import (
 
 MSFC_UPLOADS_URL = "https://www.nasa.gov/wp-content/uploads"
 _MAX_BYTES = 2_000_000  # an issue is ~20 kB; anything larger is not an issue table
-_USER_AGENT = "leonid-lifetime (MSFC solar-cycle forecast cache)"
-
-Opener = Callable[[str, float], bytes]
 
 
 def default_cache_dir() -> Path:
     """The MSFC issue cache (see :mod:`leonid_core.io.cache` for the rule; not created here)."""
     return cache_dir("msfc")
-
-
-def urlopen_bytes(url: str, timeout_s: float = 30.0) -> bytes:
-    """Default opener: HTTP GET with a timeout, at most 2 MB read; raises urllib errors."""
-    req = urllib.request.Request(url, headers={"User-Agent": _USER_AGENT})
-    with urllib.request.urlopen(req, timeout=timeout_s) as resp:  # noqa: S310 (https URL built here)
-        data = resp.read(_MAX_BYTES + 1)
-    if len(data) > _MAX_BYTES:
-        raise ValueError(f"{url}: response larger than {_MAX_BYTES} bytes, not an MSFC table")
-    return data
 
 
 def candidate_urls(issue_month) -> list[str]:
@@ -99,17 +85,15 @@ def fetch_issue(issue_month, cache_dir=None, opener: Opener | None = None, timeo
     """
     m = np.datetime64(issue_month, "M")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    opener = opener or urlopen_bytes
+    opener = opener or functools.partial(http_get, max_bytes=_MAX_BYTES)
     name = issue_file_name(m)
     attempts: list[str] = []
     for url in candidate_urls(m):
         try:
             data = opener(url, timeout_s)
-        except urllib.error.HTTPError as exc:
-            attempts.append(f"{url}: HTTP {exc.code}")
-            continue
-        except (urllib.error.URLError, OSError, ValueError) as exc:
-            attempts.append(f"{url}: {type(exc).__name__}: {exc}")
+        except OSError as exc:  # DownloadError (the opener contract) and urllib's errors
+            status = getattr(exc, "status", None) or getattr(exc, "code", None)
+            attempts.append(f"{url}: HTTP {status}" if status else f"{url}: {type(exc).__name__}: {exc}")
             continue
         try:
             text = data.decode("ascii")

@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import importlib.util
 import logging
-import os
 import time
 import urllib.parse
-import urllib.request
 from pathlib import Path
-from typing import Callable
 
-from leonid_core.io.atomic import make_temp_file
+from leonid_core.io.atomic import atomic_output
+from leonid_core.io.http import DEFAULT_TIMEOUT_S, Opener, http_get
 from leonid_core.io.cache import cache_dir
 from leonid_core.spaceweather.celestrak_format import load_space_weather, parse_space_weather
 from leonid_core.spaceweather.history import SpaceWeatherHistory
@@ -49,7 +47,6 @@ CELESTRAK_SW_URL = "https://celestrak.org/SpaceData/SW-All.csv"
 CELESTRAK_SW_TXT_URL = "https://celestrak.org/SpaceData/SW-All.txt"
 
 _CACHE_NAMES = ("SW-All.csv", "SW-All.txt")
-_DOWNLOAD_TIMEOUT_S = 60.0
 
 
 def default_cache_dir() -> Path:
@@ -75,16 +72,17 @@ def download_space_weather(
     cache_dir=None,
     *,
     max_age_days: float = 1,
-    opener: Callable | None = None,
+    opener: Opener | None = None,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
 ) -> Path:
     """Download a space-weather file into the cache and return its path.
 
     If the cached copy is younger than ``max_age_days`` (by modification time) it is returned
-    without a download (``max_age_days=0`` always downloads). ``opener(url)`` must return a
-    file-like object with ``read()`` (context manager optional); default
-    :func:`urllib.request.urlopen` (which also serves ``file://`` URLs). The downloaded bytes
-    are parsed before they atomically replace the cached copy; a network or parse error raises
-    (``OSError`` / ``ValueError`` naming the URL) and leaves the cache as it was.
+    without a download (``max_age_days=0`` always downloads). ``opener(url, timeout_s) -> bytes``
+    is the HTTP contract of :mod:`leonid_core.io.http` (default :func:`~leonid_core.io.http.http_get`,
+    which also serves ``file://`` URLs). The downloaded bytes are parsed before they atomically
+    replace the cached copy (:func:`~leonid_core.io.atomic.atomic_output`); a network or parse
+    error raises (``OSError`` / ``ValueError`` naming the URL) and leaves the cache as it was.
     """
     d = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     target = d / _file_name(url)
@@ -93,32 +91,16 @@ def download_space_weather(
         if age_days < max_age_days:
             log.info("space weather: cached %s is %.2f days old (< %g), not downloading", target, age_days, max_age_days)
             return target
-    d.mkdir(parents=True, exist_ok=True)
-    open_url = opener if opener is not None else (lambda u: urllib.request.urlopen(u, timeout=_DOWNLOAD_TIMEOUT_S))
     log.info("space weather: downloading %s -> %s", url, target)
-    fd, tmp_name = make_temp_file(target, ".part")
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "wb") as out:
-            response = open_url(url)
-            try:
-                data = response.read()
-            finally:
-                close = getattr(response, "close", None)
-                if close is not None:
-                    close()
-            if not data:
-                raise ValueError(f"download of {url} returned no data")
-            out.write(data)
-            out.flush()
-            os.fsync(out.fileno())
+    data = (opener or http_get)(url, timeout_s)
+    if not data:
+        raise ValueError(f"download of {url} returned no data")
+    with atomic_output(target, ".part") as tmp:
+        tmp.write_bytes(data)
         try:
             history = parse_space_weather(tmp)
         except ValueError as exc:
             raise ValueError(f"downloaded {url} does not parse as a space-weather file: {exc}") from exc
-        os.replace(tmp, target)
-    finally:
-        tmp.unlink(missing_ok=True)
     log.info(
         "space weather: %s saved to %s (observed to %s)", url, target, history.last_observed_date
     )

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +38,7 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
-from leonid_core.io.atomic import atomic_write_bytes, make_temp_file
+from leonid_core.io.atomic import atomic_output, atomic_write_bytes
 from leonid_core.elements.history import parse_history_file
 from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
 from leonid_core.elements.tidy import TIDY_COLUMNS, empty_tidy_table, split_by_object
@@ -118,15 +117,8 @@ def write_object(store_dir: str | Path, norad_id: int, df: pd.DataFrame) -> Path
     body = df[[f.name for f in TIDY_SCHEMA]].reset_index(drop=True)
     table = pa.Table.from_pandas(body, schema=TIDY_SCHEMA, preserve_index=False)
     final = _partition_dir(store, norad_id) / _PART_FILE
-    final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = make_temp_file(final)
-    os.close(fd)
-    try:
+    with atomic_output(final) as tmp:
         pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, final)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return final
 
 
