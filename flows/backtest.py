@@ -16,7 +16,6 @@ from prefect import flow
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest.cb_source import CB_SOURCES, check_cb_source
-from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from tasks import report_tasks as rep
@@ -30,23 +29,26 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
              cases: int = 20, predictive_cases: int | None = None, lookback_days: float = 30.0,
              lead_days: float = 365.0, n_boot: int = 100, norad_ids=None, artefacts: str | None = None,
              figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
-             discos: str | None = None, compare_cb_sources: bool = False) -> dict:
+             discos: str | None = None, compare_cb_sources: bool = False,
+             refresh: list[str] | None = None) -> dict:
     """Run the backtest on ``executor`` (see module docstring); returns the summary dict.
 
     ``cb_source``: ``tle`` (C_B estimated from the element sets) or ``discos`` (2.2 xSectAvg /
     mass from the DISCOS table ``discos``; objects without mass/area excluded with the reason).
     ``compare_cb_sources``: both sources in one run over the same set-ups, plus the comparison
     report (``cb_comparison.*``: per-object CRPS of both, the ratio of median CRPS, Table 2 rows).
+    ``artefacts``: the artefact store, a directory or an fsspec URL (``s3://BUCKET/PREFIX``);
+    ``refresh``: stages recomputed even when their artefacts are committed and intact.
 
     ``lookback_study``: C_B lookback windows [days] for the whitepaper's Figure 11 study: the
     historical scenario with each window over the same dispersion sweep, each at its
     CvM-optimal d (written to ``lookback_study.json`` and ``lookback_study.png``).
     """
     t0 = time.perf_counter()
-    store = ArtefactStore(artefacts)
+    store = stages.open_store(artefacts, refresh)
     histories = str(histories or stages.embedded_sample_dir())
     if out is None:  # e.g. a run triggered from the UI without an output folder
-        out = str(store.root / "runs" / time.strftime("backtest-%Y%m%dT%H%M%SZ", time.gmtime()))
+        out = str(stages.default_runs_dir(store) / time.strftime("backtest-%Y%m%dT%H%M%SZ", time.gmtime()))
     counter = RunCounter(STAGES)
     log = executor.logger()
     sw_params = bt.space_weather_params()
@@ -146,7 +148,7 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
         "space_weather": sw_params,
         "runtime_s": time.perf_counter() - t0,
         "histories": str(Path(histories).resolve()),
-        "artefacts": str(store.root),
+        "artefacts": store.url,
         "out": str(out),
     }
     summary["excluded"] = _dedupe_exclusions(summary["excluded"])
@@ -189,8 +191,9 @@ def backtest_flow(histories: str | None = None, out: str | None = None, scenario
                   predictive_cases: int | None = None, lookback_days: float = 30.0, lead_days: float = 365.0,
                   n_boot: int = 100, norad_ids: list[int] | None = None, artefacts: str | None = None,
                   figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
-                  discos: str | None = None, compare_cb_sources: bool = False) -> dict:
+                  discos: str | None = None, compare_cb_sources: bool = False,
+                  refresh: list[str] | None = None) -> dict:
     """Backtest flow (Prefect): see :func:`backtest`."""
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,
                     lookback_days, lead_days, n_boot, norad_ids, artefacts, figures, lookback_study,
-                    cb_source, discos, compare_cb_sources)
+                    cb_source, discos, compare_cb_sources, refresh)

@@ -9,7 +9,6 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from tasks.forecast_tasks import forecast_object_step
@@ -18,7 +17,7 @@ from tasks.forecast_tasks import forecast_object_step
 def forecast(executor, histories: str | None = None, watch_list: str | None = None, at: str | None = None,
              cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
              out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
-             cb_source: str = "tle", discos: str | None = None) -> dict:
+             cb_source: str = "tle", discos: str | None = None, refresh: list[str] | None = None) -> dict:
     """Latest TLEs -> C_B -> the MSFC forecast published by ``at`` (default: now, UTC) ->
     the deorbit distribution per object. Objects that cannot be forecast are listed with why.
 
@@ -28,7 +27,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     from flows.ingest import fetch_latest_histories
     from leonid_core.timeutil import to_mjd
 
-    store = ArtefactStore(artefacts)
+    store = stages.open_store(artefacts, refresh)
     counter = RunCounter(["ingest", "forecast"])
     ids = list(norad_ids or [])
     if watch_list:
@@ -72,6 +71,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
 def forecast_flow(histories: str | None = None, watch_list: str | None = None, at: str | None = None,
                   cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
                   out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
-                  cb_source: str = "tle", discos: str | None = None) -> dict:
+                  cb_source: str = "tle", discos: str | None = None,
+                  refresh: list[str] | None = None) -> dict:
     return forecast(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days, out, artefacts,
-                    norad_ids, cb_source, discos)
+                    norad_ids, cb_source, discos, refresh)

@@ -6,16 +6,16 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.steps import RunCounter
 
 
 def ingest(executor, histories: str | None = None, watch_list: str | None = None, artefacts: str | None = None,
-           norad_ids: list[int] | None = None) -> dict:
+           norad_ids: list[int] | None = None,
+           refresh: list[str] | None = None) -> dict:
     """Ingest ``histories`` (index.csv + histories/). ``watch_list`` (CSV with a norad_id column)
     restricts the objects; when ``histories`` is not given the watch-list objects' latest GP
     element sets are fetched from CelesTrak into a histories directory under the cache first."""
-    store = ArtefactStore(artefacts)
+    store = stages.open_store(artefacts, refresh)
     counter = RunCounter(["ingest"])
     ids = list(norad_ids or [])
     if watch_list:
@@ -61,5 +61,6 @@ def fetch_latest_histories(norad_ids: list[int]):
 
 @flow(name="leonid-ingest", task_runner=default_task_runner())
 def ingest_flow(histories: str | None = None, watch_list: str | None = None, artefacts: str | None = None,
-                norad_ids: list[int] | None = None) -> dict:
-    return ingest(PrefectExecutor(), histories, watch_list, artefacts, norad_ids)
+                norad_ids: list[int] | None = None,
+                refresh: list[str] | None = None) -> dict:
+    return ingest(PrefectExecutor(), histories, watch_list, artefacts, norad_ids, refresh)

@@ -429,12 +429,30 @@ def run_flow(flow, parameters: Mapping[str, Any] | None = None, *,
         return flow.with_options(task_runner=task_runner)(**parameters)
 
 
+#: stage names ``--refresh`` accepts
+REFRESH_STAGES = ("ingest", "cb", "propagate", "score", "forecast")
+
+
+def refresh_stages(args) -> list[str] | None:
+    """The stages named by ``--refresh`` (flattened, validated), or None."""
+    names = [n for group in (getattr(args, "refresh", None) or []) for n in group]
+    bad = [n for n in names if n not in REFRESH_STAGES]
+    if bad:
+        raise ValueError(f"--refresh: unknown stage {', '.join(bad)}; choose from {', '.join(REFRESH_STAGES)}")
+    return sorted(set(names)) or None
+
+
 def add_runtime_arguments(parser, *, default_runner: str = "dask") -> None:
-    """Add the common runtime options to a subcommand parser: ``--artefacts DIR``,
-    ``--no-prefect``, ``--runner``, ``--dask-address``, ``--workers``."""
-    parser.add_argument("--artefacts", metavar="DIR", default=None,
-                        help="artefact store (default: $LEONID_ARTEFACTS, else the per-user cache "
-                             "folder .../leonid/artefacts)")
+    """Add the common runtime options to a subcommand parser: ``--artefacts DIR|URL``,
+    ``--refresh STAGE``, ``--no-prefect``, ``--runner``, ``--dask-address``, ``--workers``."""
+    parser.add_argument("--artefacts", metavar="DIR|URL", default=None,
+                        help="artefact store: a directory or an fsspec URL such as s3://BUCKET/PREFIX "
+                             "(extra [cluster]; endpoint from AWS_ENDPOINT_URL) (default: $LEONID_ARTEFACTS, "
+                             "else the per-user cache folder .../leonid/artefacts)")
+    parser.add_argument("--refresh", metavar="STAGE", action="append", default=None,
+                        type=lambda t: [s.strip() for s in t.split(",") if s.strip()],
+                        help="recompute this stage's artefacts even when they are stored and intact "
+                             "(repeat or comma list, e.g. --refresh cb,propagate)")
     parser.add_argument("--no-prefect", action="store_true",
                         help="run the same stage functions directly, without Prefect")
     parser.add_argument("--runner", choices=RUNNER_KINDS, default=default_runner,

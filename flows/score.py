@@ -6,14 +6,14 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.steps import RunCounter
 
 
 def score(executor, histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
           lookback_days: float = 30.0, lead_days: float = 365.0, n_boot: int = 100, artefacts: str | None = None,
-          norad_ids: list[int] | None = None) -> dict:
-    store = ArtefactStore(artefacts)
+          norad_ids: list[int] | None = None,
+          refresh: list[str] | None = None) -> dict:
+    store = stages.open_store(artefacts, refresh)
     counter = RunCounter(["ingest", "cb", "propagate", "score"])
     ingested = stages.ingest_stage(executor, store, counter, histories, norad_ids)
     cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days)
@@ -28,6 +28,7 @@ def score(executor, histories: str | None = None, scenario: str = "historical", 
 @flow(name="leonid-score", task_runner=default_task_runner())
 def score_flow(histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
                lookback_days: float = 30.0, lead_days: float = 365.0, n_boot: int = 100,
-               artefacts: str | None = None, norad_ids: list[int] | None = None) -> dict:
+               artefacts: str | None = None, norad_ids: list[int] | None = None,
+               refresh: list[str] | None = None) -> dict:
     return score(PrefectExecutor(), histories, scenario, dispersion, cases, lookback_days, lead_days, n_boot,
-                 artefacts, norad_ids)
+                 artefacts, norad_ids, refresh)

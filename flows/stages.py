@@ -27,6 +27,33 @@ def _batch(executor, stage: str, n: int) -> int:
     return choose_batch_size(n, SECONDS_PER_OBJECT[stage], runner="dask")
 
 
+def open_store(artefacts: str | None = None, refresh=None):
+    """The run's artefact store (a directory or an fsspec URL; default ``$LEONID_ARTEFACTS``,
+    else the per-user cache), recomputing the stages in ``refresh``. Debris of killed
+    writers is removed first (dead processes on this host at once, other hosts' after a day),
+    and how much is logged."""
+    import logging
+
+    from leonid_core.store.artefact_store import ArtefactStore
+
+    store = ArtefactStore(artefacts, refresh=refresh or ())
+    removed = store.clean_temp()
+    if removed:
+        logging.getLogger("leonid").info("artefact store %s: removed %d temporary writes of killed runs",
+                                         store.url, removed)
+    return store
+
+
+def default_runs_dir(store) -> Path:
+    """Where a run without an output folder writes: ``<store>/runs`` for a local store, else
+    ``platformdirs.user_data_dir("leonid")/runs`` (figures and tables are local files)."""
+    if store.local:
+        return Path(store.root) / "runs"
+    import platformdirs
+
+    return Path(platformdirs.user_data_dir("leonid")) / "runs"
+
+
 def embedded_sample_dir() -> Path:
     """The small real sample of decayed objects shipped with the package (index.csv + histories/)."""
     return Path(__file__).resolve().parents[1] / "leonid_core" / "data" / "sample_histories"

@@ -199,6 +199,8 @@ class StageStep:
                           item=None if item is None else str(item), exclude_on=self.exclude_on)
         if res.status == "excluded":
             run_logger().warning("%s: %s excluded: %s", self.stage, item, res.reason)
+        elif res.status == "recomputed_damaged":
+            run_logger().warning("%s: %s: stored artefact was damaged, recomputed: %s", self.stage, item, res.reason)
         return res
 
     def run_batch(self, store: ArtefactStore | str, items: Sequence[Mapping[str, Any]]) -> list[StepResult]:
@@ -402,6 +404,7 @@ def publish_stage_counts(counter: RunCounter, key: str = "stage-counts"):
     for e in summary["excluded"]:
         excluded_by_stage[e["stage"]] = excluded_by_stage.get(e["stage"], 0) + 1
     rows = [{"stage": s, "computed": c["computed"], "reused": c["reused"],
+             "recomputed_damaged": c.get("recomputed_damaged", 0),
              "excluded": excluded_by_stage.get(s, 0)} for s, c in summary["stages"].items()]
     return publish_table(rows, key=key, description="artefacts computed vs reused per stage")
 

@@ -137,7 +137,9 @@ def test_write_read_roundtrip_and_meta(tmp_path):
     assert meta["params"] == {"norad": 25544} and meta["code_version"] == "ingest-1"
     assert meta["files"]["tab"] == {"file": "tab.parquet", "kind": "table", "rows": 2,
                                     "columns": ["t_mjd", "a_km"],
-                                    "bytes": (store.path("ingest", res.key) / "tab.parquet").stat().st_size}
+                                    "bytes": (store.path("ingest", res.key) / "tab.parquet").stat().st_size,
+                                    "sha256": hashlib.sha256((store.path("ingest", res.key) / "tab.parquet")
+                                                             .read_bytes()).hexdigest()}
     assert meta["created_utc"].endswith("Z") and meta["item"] == "25544"
     with pytest.raises(ArtefactNotFoundError, match="has no table 'nope'"):
         store.read_table("ingest", res.key, "nope")
@@ -278,8 +280,8 @@ def test_run_counter_summary_shape_and_merge():
     other.record("propagate", computed=True)
     c.merge(other)
     s = c.summary()
-    assert s["stages"] == {"ingest": {"computed": 1, "reused": 2}, "cb": {"computed": 0, "reused": 0},
-                           "propagate": {"computed": 1, "reused": 0}}
+    assert s["stages"] == {"ingest": {"computed": 1, "reused": 2, "recomputed_damaged": 0}, "cb": {"computed": 0, "reused": 0, "recomputed_damaged": 0},
+                           "propagate": {"computed": 1, "reused": 0, "recomputed_damaged": 0}}
     assert s["excluded"] == [{"stage": "cb", "item": "25544", "reason": "DomainError: 2 TLEs"}]
     assert c.computed("ingest") == 1 and c.reused("ingest") == 2
 
@@ -314,14 +316,14 @@ def test_incremental_reruns_without_prefect(tmp_path):
     from flows._demo import demo_direct
 
     s1 = demo_direct([400.0, 500.0, 600.0], artefacts=str(tmp_path))
-    assert s1["stages"] == {"demo-orbit": {"computed": 3, "reused": 0},
-                            "demo-total": {"computed": 1, "reused": 0}}
+    assert s1["stages"] == {"demo-orbit": {"computed": 3, "reused": 0, "recomputed_damaged": 0},
+                            "demo-total": {"computed": 1, "reused": 0, "recomputed_damaged": 0}}
     s2 = demo_direct([400.0, 500.0, 600.0], artefacts=str(tmp_path))
-    assert s2["stages"] == {"demo-orbit": {"computed": 0, "reused": 3},
-                            "demo-total": {"computed": 0, "reused": 1}}
+    assert s2["stages"] == {"demo-orbit": {"computed": 0, "reused": 3, "recomputed_damaged": 0},
+                            "demo-total": {"computed": 0, "reused": 1, "recomputed_damaged": 0}}
     s3 = demo_direct([400.0, 500.0, 600.0, 700.0, 50.0], artefacts=str(tmp_path), batch_size=2)
-    assert s3["stages"] == {"demo-orbit": {"computed": 1, "reused": 3},
-                            "demo-total": {"computed": 1, "reused": 0}}
+    assert s3["stages"] == {"demo-orbit": {"computed": 1, "reused": 3, "recomputed_damaged": 0},
+                            "demo-total": {"computed": 1, "reused": 0, "recomputed_damaged": 0}}
     assert s3["excluded"] == [{"stage": "demo-orbit", "item": "50km",
                                "reason": "DemoOrbitError: altitude 50.0 km is below 100 km"}]
     store = ArtefactStore(tmp_path)
@@ -339,7 +341,7 @@ def test_direct_executor_process_pool_gives_the_same_artefacts(tmp_path):
     a = demo(DirectExecutor(max_workers=2), str(tmp_path / "a"), alts, batch_size=2)
     b = demo(DirectExecutor(), str(tmp_path / "b"), alts)
     assert a["keys"] == b["keys"]  # keys do not depend on batching or workers
-    assert a["stages"]["demo-orbit"] == {"computed": 5, "reused": 0}
+    assert a["stages"]["demo-orbit"] == {"computed": 5, "reused": 0, "recomputed_damaged": 0}
     sa, sb = ArtefactStore(tmp_path / "a"), ArtefactStore(tmp_path / "b")
     pd.testing.assert_frame_equal(sa.read_table("demo-total", a["keys"]["demo-total"], "periods"),
                                   sb.read_table("demo-total", b["keys"]["demo-total"], "periods"))
@@ -398,7 +400,7 @@ def test_prefect_retries_transient_io_only_and_collects_every_failure(tmp_path, 
     results, summary = retry_flow(str(tmp_path), ["transient", "ok"])
     assert [r.status for r in results] == ["computed", "computed"]
     assert _ATTEMPTS == {"transient0": 2, "ok1": 1}  # retried once, after the EIO
-    assert summary["stages"] == {"flaky": {"computed": 2, "reused": 0}}
+    assert summary["stages"] == {"flaky": {"computed": 2, "reused": 0, "recomputed_damaged": 0}}
 
     _ATTEMPTS.clear()
     with pytest.raises(StageFailedError) as info:
@@ -418,10 +420,10 @@ def test_demo_flow_on_prefect_thread_runner_reports_counts_and_artifacts(tmp_pat
 
     params = {"artefacts": str(tmp_path), "altitudes_km": [400.0, 450.0, 30.0], "batch_size": 2}
     s1 = runtime.run_flow(demo_flow, params, impl=demo, runner="thread", n_workers=2)
-    assert s1["stages"]["demo-orbit"] == {"computed": 2, "reused": 0}
+    assert s1["stages"]["demo-orbit"] == {"computed": 2, "reused": 0, "recomputed_damaged": 0}
     assert [e["item"] for e in s1["excluded"]] == ["30km"]
     s2 = runtime.run_flow(demo_flow, params, impl=demo, no_prefect=True)
-    assert s2["stages"]["demo-orbit"] == {"computed": 0, "reused": 2}
+    assert s2["stages"]["demo-orbit"] == {"computed": 0, "reused": 2, "recomputed_damaged": 0}
     assert s2["keys"] == s1["keys"]  # the same artefacts with and without Prefect
     with get_client(sync_client=True) as client:
         arts = client.read_artifacts(artifact_filter=ArtifactFilter(
@@ -465,7 +467,7 @@ def test_run_summary_is_written_atomically_per_run(tmp_path):
     p2 = store.write_run_summary("backtest", c.summary())
     assert p1 != p2 and p1.parent.parent == tmp_path / "runs"
     import json
-    assert json.loads(p1.read_text()) == {"stages": {"ingest": {"computed": 1, "reused": 0}}, "excluded": []}
+    assert json.loads(p1.read_text()) == {"stages": {"ingest": {"computed": 1, "reused": 0, "recomputed_damaged": 0}}, "excluded": []}
     assert list((tmp_path / ".tmp").iterdir()) == []
     assert store.keys("runs") == []  # run records are not artefacts
 

@@ -47,8 +47,8 @@ def test_direct_backtest_incremental_and_recomputable(tmp_path):
     s1 = _direct(out=str(tmp_path / "o1"), dispersions=[0.1], **common)
     for k in REQUIRED:
         assert k in s1
-    assert s1["stages"]["ingest"] == {"computed": 2, "reused": 0}
-    assert s1["stages"]["cb"] == {"computed": 2, "reused": 0}
+    assert s1["stages"]["ingest"] == {"computed": 2, "reused": 0, "recomputed_damaged": 0}
+    assert s1["stages"]["cb"] == {"computed": 2, "reused": 0, "recomputed_damaged": 0}
     assert s1["n_objects"] == 2
 
     # same run again: everything reused
@@ -58,16 +58,16 @@ def test_direct_backtest_incremental_and_recomputable(tmp_path):
 
     # changing the dispersion recomputes only propagation and scoring
     s3 = _direct(out=str(tmp_path / "o3"), dispersions=[0.2], **common)
-    assert s3["stages"]["ingest"] == {"computed": 0, "reused": 2}
-    assert s3["stages"]["cb"] == {"computed": 0, "reused": 2}
+    assert s3["stages"]["ingest"] == {"computed": 0, "reused": 2, "recomputed_damaged": 0}
+    assert s3["stages"]["cb"] == {"computed": 0, "reused": 2, "recomputed_damaged": 0}
     assert s3["stages"]["propagate"]["computed"] == 2 and s3["stages"]["score"]["computed"] == 1
 
     # adding one object computes only that object (plus the new score over all objects)
     hist3 = _sample(tmp_path / "more", IDS + [41459])
     s4 = _direct(out=str(tmp_path / "o4"), dispersions=[0.2], **{**common, "histories": str(hist3)})
-    assert s4["stages"]["ingest"] == {"computed": 1, "reused": 2}
-    assert s4["stages"]["cb"] == {"computed": 1, "reused": 2}
-    assert s4["stages"]["propagate"] == {"computed": 1, "reused": 2}
+    assert s4["stages"]["ingest"] == {"computed": 1, "reused": 2, "recomputed_damaged": 0}
+    assert s4["stages"]["cb"] == {"computed": 1, "reused": 2, "recomputed_damaged": 0}
+    assert s4["stages"]["propagate"] == {"computed": 1, "reused": 2, "recomputed_damaged": 0}
 
     # summary.json numbers are recomputable from predictions.parquet
     out = tmp_path / "o4"

@@ -84,7 +84,7 @@ def parse_dispersions(text: str) -> list[float] | None:
 def run(args) -> int:
     import json
 
-    from flows.runtime import configure_prefect_env
+    from flows.runtime import configure_prefect_env, refresh_stages
 
     configure_prefect_env()
     scenarios = parse_scenarios(args.scenario)
@@ -99,7 +99,8 @@ def run(args) -> int:
                   cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
                   compare_cb_sources=bool(args.compare_cb_sources),
                   predictive_cases=args.predictive_cases, lookback_days=args.lookback_days,
-                  n_boot=args.n_boot, norad_ids=ids, artefacts=args.artefacts, figures=not args.no_figures,
+                  n_boot=args.n_boot, norad_ids=ids, artefacts=args.artefacts, refresh=refresh_stages(args),
+                  figures=not args.no_figures,
                   lookback_study=[float(x) for x in args.lookback_study.split(",")] if args.lookback_study else None)
     summaries = []
     if dispersions is None and args.lookback_study:
@@ -138,8 +139,7 @@ def _merge(summaries: list[dict], out: str) -> dict:
     merged["table2"] = [row for s in summaries for row in s["table2"]]
     merged["scenarios"] = {k: v for s in summaries for k, v in s["scenarios"].items()}
     merged["excluded"] = [dict(e, scenario=s["scenario"]) for s in summaries for e in s["excluded"]]
-    merged["stages"] = {st: {"computed": sum(s["stages"][st]["computed"] for s in summaries),
-                             "reused": sum(s["stages"][st]["reused"] for s in summaries)}
+    merged["stages"] = {st: {c: sum(s["stages"][st].get(c, 0) for s in summaries) for c in summaries[0]["stages"][st]}
                         for st in summaries[0]["stages"]}
     merged["runtime_s"] = sum(s["runtime_s"] for s in summaries)
     merged["runs"] = {s["scenario"]: str(Path(out) / s["scenario"]) for s in summaries}
@@ -160,7 +160,9 @@ def _print_table(summary: dict, out: str) -> None:
               f"{r['p90_crps_days']:>7.1f} d {r['median_error_days']:>+8.1f} d {r['cvm']:>6.3f} "
               f"{r.get('propagation_compute_s', float('nan')):>7.0f}s")
     st = summary.get("stages", {})
-    print("artefacts: " + ", ".join(f"{k} {v['computed']} computed / {v['reused']} reused" for k, v in st.items()))
+    print("artefacts: " + ", ".join(f"{k} {v['computed']} computed / {v['reused']} reused"
+                                    + (f" / {v['recomputed_damaged']} recomputed (damaged)"
+                                       if v.get("recomputed_damaged") else "") for k, v in st.items()))
     for r in summary.get("lookback_study") or []:
         print(f"lookback {r['label']:>6}: median CRPS {r['median_crps_days']:.1f} d at d = {100 * r['dispersion']:.0f}% "
               f"(CvM {r['cvm']:.3f}, {r['n_objects']} objects)")

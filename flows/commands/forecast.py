@@ -34,7 +34,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from flows.commands.backtest import embedded_sample_dir
-    from flows.runtime import configure_prefect_env, run_flow
+    from flows.runtime import configure_prefect_env, refresh_stages, run_flow
 
     configure_prefect_env()
     from flows.forecast import forecast, forecast_flow
@@ -44,7 +44,7 @@ def run(args) -> int:
     histories = args.histories or (None if args.watch_list else str(embedded_sample_dir()))
     params = dict(histories=histories, watch_list=args.watch_list, at=args.at, cases=args.cases,
                   dispersion=args.dispersion, lookback_days=args.lookback_days or None, out=args.out,
-                  artefacts=args.artefacts, cb_source=args.cb_source,
+                  artefacts=args.artefacts, refresh=refresh_stages(args), cb_source=args.cb_source,
                   discos=str(Path(args.discos).resolve()) if args.discos else None,
                   norad_ids=[int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None)
     s = run_flow(forecast_flow, params, impl=forecast, no_prefect=args.no_prefect, runner=args.runner,

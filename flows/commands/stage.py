@@ -29,7 +29,7 @@ def run(args) -> int:
     import json
 
     from flows.commands.backtest import embedded_sample_dir
-    from flows.runtime import configure_prefect_env, run_flow
+    from flows.runtime import configure_prefect_env, refresh_stages, run_flow
 
     configure_prefect_env()
     import flows.cb
@@ -39,7 +39,7 @@ def run(args) -> int:
 
     hist = args.histories or str(embedded_sample_dir())
     ids = [int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None
-    base = dict(histories=hist, artefacts=args.artefacts, norad_ids=ids)
+    base = dict(histories=hist, artefacts=args.artefacts, norad_ids=ids, refresh=refresh_stages(args))
     if args.name == "ingest":
         fl, impl, params = flows.ingest.ingest_flow, flows.ingest.ingest, base
     elif args.name == "cb":

@@ -1,42 +1,58 @@
-"""Content-addressed artefact store: every stage output, keyed by what produced it.
+"""Content-addressed artefact store on any fsspec URL: every stage output, keyed by what produced it.
 
 Layout
 ------
 ``<root>/<stage>/<key>/`` holds one artefact: readable files (Parquet for tables,
-JSON for summaries) and a ``meta.json`` describing it::
+JSON for summaries) and a ``meta.json`` manifest describing it::
 
     {"stage": "propagate", "key": "3f9c0a1b2c3d4e5f", "params": {...},
      "code_version": "propagate-3", "upstream": {"cb": "91ab..."},
      "created_utc": "2026-01-02T03:04:05Z", "leonid_version": "0.1.0",
      "files": {"cases": {"file": "cases.parquet", "kind": "table", "rows": 21,
-                         "bytes": 4096}, ...}}
+                         "bytes": 4096, "sha256": "9f86d0..."}, ...}}
 
-An artefact **exists iff** ``<root>/<stage>/<key>/meta.json`` exists.
+``root`` is a local path or any fsspec URL: ``file://``, ``s3://BUCKET/PREFIX`` (extra
+``[cluster]``: s3fs; endpoint and credentials from the standard AWS environment, e.g.
+``AWS_ENDPOINT_URL``), ``gs://`` (gcsfs), ``memory://`` (tests). Keys are
+:func:`leonid_core.store.keys.make_key`; the same parameters give the same key on every backend.
 
-Keys are :func:`leonid_core.store.keys.make_key`.
+An artefact **is committed iff** ``<root>/<stage>/<key>/meta.json`` exists, and it is
+**valid iff** that manifest parses and every file it lists has the recorded size and
+sha256 (:meth:`ArtefactStore.verify`, run before every reuse and on every read). A damaged
+or incomplete artefact is never reused: :func:`leonid_core.store.steps.cached_step`
+discards and recomputes it (``recomputed_damaged`` in the stage counts).
 
-Atomicity and concurrency
--------------------------
-Files are written into a private temporary directory ``<root>/.tmp/<stage>.<key>.<host>.<pid>.<rand>``
-on the same filesystem, flushed and fsynced, ``meta.json`` last; then the whole
-directory is renamed to ``<root>/<stage>/<key>``. ``rename`` of a directory onto an
-existing non-empty one fails, so when two workers compute the same key the first
-rename wins and the second discards its copy (both report the same key; the loser
-reports ``computed=False``). An exception inside :meth:`ArtefactStore.writer`
-discards the temporary directory; a killed process leaves only a temporary
-directory, which is ignored by every reader and removed by :meth:`ArtefactStore.clean_temp`
-(automatically for dead processes on this host, or by age).
+Commit protocol
+---------------
+Files are written under a private temporary prefix ``<root>/.tmp/<stage>.<key>.<host>.<pid>.<rand>/``
+with their sha256 computed from the bytes written.
+
+* Local filesystem: the files are fsynced, ``meta.json`` is written last inside the
+  temporary directory, and the directory is renamed to ``<root>/<stage>/<key>`` (atomic;
+  a rename onto an existing non-empty directory fails, so when two writers compute the
+  same key the first rename wins and the second discards its copy and reports
+  ``won=False``).
+* Object storage (no rename): if the manifest already exists another writer won (ours is
+  discarded); else each payload object is copied server-side to its final key, then the
+  manifest is written -- last, as one object PUT, which object stores make visible
+  atomically. A crash before the manifest leaves payload objects that no reader trusts
+  (and the next writer overwrites); two writers racing on one key can at worst leave a
+  manifest whose hashes do not match the payload, which :meth:`verify` detects (the
+  artefact is recomputed, never reused).
+
+A killed process leaves only its temporary prefix, which no reader looks at; the flows
+call :meth:`ArtefactStore.clean_temp` at the start of every run (dead writers on this
+host at once, any writer's after ``older_than_s``).
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import datetime as _dt
-import enum
 import errno
+import hashlib
+import io
 import json
-import math
 import os
 import pathlib
 import re
@@ -45,15 +61,14 @@ import shutil
 import socket
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
-
-import numpy as np
 
 from leonid_core.store.keys import (
     KEY_HEX_DIGITS,
     KEY_RE,
     canonical,
+    json_bytes,
     make_key,
     validate_key,
     validate_stage,
@@ -61,6 +76,7 @@ from leonid_core.store.keys import (
 
 __all__ = [
     "ARTEFACTS_ENV",
+    "ArtefactDamagedError",
     "ArtefactNotFoundError",
     "ArtefactStore",
     "ArtefactWriter",
@@ -78,55 +94,28 @@ class ArtefactNotFoundError(FileNotFoundError):
     """The requested artefact (or a file inside it) does not exist in the store."""
 
 
-def default_root() -> pathlib.Path:
-    """``$LEONID_ARTEFACTS`` if set, else ``platformdirs.user_cache_dir("leonid")/artefacts``."""
+class ArtefactDamagedError(ValueError):
+    """A committed artefact fails verification: unreadable manifest, missing file, wrong size
+    or content hash. Never reused: the cached step recomputes it."""
+
+
+def default_root() -> str:
+    """``$LEONID_ARTEFACTS`` if set (a path or an fsspec URL), else
+    ``platformdirs.user_cache_dir("leonid")/artefacts``."""
     env = os.environ.get(ARTEFACTS_ENV)
     if env:
-        return pathlib.Path(env).expanduser()
+        return env if "://" in env else str(pathlib.Path(env).expanduser())
     import platformdirs
 
-    return pathlib.Path(platformdirs.user_cache_dir("leonid")) / "artefacts"
+    return str(pathlib.Path(platformdirs.user_cache_dir("leonid")) / "artefacts")
 
 
-# --------------------------------------------------------------------------- JSON files
-def _jsonable(value: Any, where: str) -> Any:
-    """Convert numpy/paths/dates for JSON output; non-finite floats are an error."""
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, (float, np.floating)):
-        x = float(value)
-        if not math.isfinite(x):
-            raise ValueError(
-                f"{where}: non-finite float {x!r} cannot be written as JSON; "
-                "write None (null) with an explicit status field instead"
-            )
-        return x
-    if isinstance(value, pathlib.PurePath):
-        return value.as_posix()
-    if isinstance(value, (_dt.datetime, _dt.date)):
-        return value.isoformat()
-    if isinstance(value, np.datetime64):
-        return str(value)
-    if isinstance(value, enum.Enum):
-        return _jsonable(value.value, where)
-    if isinstance(value, np.ndarray):
-        return [_jsonable(v, f"{where}[{i}]") for i, v in enumerate(value.tolist())]
-    if isinstance(value, Mapping):
-        out = {}
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise TypeError(f"{where}: JSON object key {k!r} is not a str")
-            out[k] = _jsonable(v, f"{where}.{k}")
-        return out
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v, f"{where}[{i}]") for i, v in enumerate(value)]
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return _jsonable(dataclasses.asdict(value), where)
-    raise TypeError(f"{where}: cannot write a {type(value).__qualname__} as JSON")
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:32] or "host"
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
 
 
 def _write_bytes_durable(path: pathlib.Path, data: bytes) -> None:
@@ -159,9 +148,9 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-# --------------------------------------------------------------------------- store
+# --------------------------------------------------------------------------- writer
 class ArtefactWriter:
-    """Collects the files of one artefact in a private temporary directory.
+    """Collects the files of one artefact under a private temporary prefix.
 
     Obtain one from :meth:`ArtefactStore.writer` (a context manager that commits on a
     clean exit and discards on an exception) or :meth:`ArtefactStore.begin`.
@@ -171,11 +160,12 @@ class ArtefactWriter:
         self.store = store
         self.stage = stage
         self.key = key
-        tmp_root = store.root / _TMP_DIR
-        tmp_root.mkdir(parents=True, exist_ok=True)
-        host = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:32] or "host"
-        self.tmp_dir = tmp_root / f"{stage}.{key}.{host}.{os.getpid()}.{secrets.token_hex(4)}"
-        self.tmp_dir.mkdir()
+        self.tmp_name = f"{stage}.{key}.{_host()}.{os.getpid()}.{secrets.token_hex(4)}"
+        if store.local:
+            self.tmp_dir: pathlib.Path | str = pathlib.Path(store._join(_TMP_DIR, self.tmp_name))
+            self.tmp_dir.mkdir(parents=True)
+        else:
+            self.tmp_dir = store._join(_TMP_DIR, self.tmp_name)
         self.files: dict[str, dict[str, Any]] = {}
         self.closed = False
         #: metadata committed by :meth:`ArtefactStore.writer` on a clean exit
@@ -183,14 +173,19 @@ class ArtefactWriter:
         #: after commit: True if this writer created the artefact, False if another had
         self.won: bool | None = None
 
-    def _target(self, name: str, suffix: str) -> pathlib.Path:
+    def _put(self, name: str, suffix: str, data: bytes, entry: dict[str, Any]) -> None:
         if self.closed:
             raise RuntimeError(f"artefact {self.stage}/{self.key} is already committed or aborted")
         if not isinstance(name, str) or not _NAME_RE.match(name) or name == "meta":
             raise ValueError(f"artefact file name {name!r} must match {_NAME_RE.pattern} and not be 'meta'")
         if name in self.files:
             raise ValueError(f"artefact {self.stage}/{self.key}: file {name!r} written twice")
-        return self.tmp_dir / f"{name}{suffix}"
+        fname = f"{name}{suffix}"
+        if self.store.local:
+            _write_bytes_durable(pathlib.Path(self.tmp_dir) / fname, data)
+        else:
+            self.store.fs.pipe_file(f"{self.tmp_dir}/{fname}", data)
+        self.files[name] = {"file": fname, **entry, "bytes": len(data), "sha256": _sha256(data)}
 
     def write_table(self, name: str, df) -> None:
         """Write a pandas DataFrame as ``<name>.parquet`` (pyarrow; the index is kept
@@ -199,21 +194,15 @@ class ArtefactWriter:
 
         if not isinstance(df, pd.DataFrame):
             raise TypeError(f"write_table({name!r}) expects a pandas DataFrame, got {type(df).__qualname__}")
-        path = self._target(name, ".parquet")
-        df.to_parquet(path, engine="pyarrow")
-        with open(path, "rb+") as fh:
-            os.fsync(fh.fileno())
-        self.files[name] = {"file": path.name, "kind": "table", "rows": len(df),
-                            "columns": [str(c) for c in df.columns], "bytes": path.stat().st_size}
+        buf = io.BytesIO()
+        df.to_parquet(buf, engine="pyarrow")
+        self._put(name, ".parquet", buf.getvalue(),
+                  {"kind": "table", "rows": len(df), "columns": [str(c) for c in df.columns]})
 
     def write_json(self, name: str, obj: Any) -> None:
         """Write a JSON document ``<name>.json`` (indented, sorted keys; numpy scalars and
         arrays converted; non-finite floats are refused -- write null and a status)."""
-        path = self._target(name, ".json")
-        text = json.dumps(_jsonable(obj, f"{self.stage}/{self.key}/{name}.json"), indent=2,
-                          sort_keys=True, allow_nan=False) + "\n"
-        _write_bytes_durable(path, text.encode("utf-8"))
-        self.files[name] = {"file": path.name, "kind": "json", "bytes": path.stat().st_size}
+        self._put(name, ".json", json_bytes(obj, f"{self.stage}/{self.key}/{name}.json"), {"kind": "json"})
 
     def write(self, name: str, value: Any) -> None:
         """A DataFrame -> :meth:`write_table`; anything else -> :meth:`write_json`."""
@@ -225,10 +214,10 @@ class ArtefactWriter:
             self.write_json(name, value)
 
     def commit(self, meta: Mapping[str, Any]) -> bool:
-        """Write ``meta.json`` and rename the directory into place.
+        """Write the manifest last and make the artefact visible (module docstring).
 
-        Returns True when this writer's rename created the artefact, False when another
-        writer had already committed the same key (this copy is then discarded).
+        Returns True when this writer created the artefact, False when another writer had
+        already committed the same key (this copy is then discarded).
         """
         if self.closed:
             raise RuntimeError(f"artefact {self.stage}/{self.key} is already committed or aborted")
@@ -236,67 +225,109 @@ class ArtefactWriter:
         full.update(stage=self.stage, key=self.key, files=self.files)
         full.setdefault("created_utc", _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"))
         canonical(full, f"{self.stage}/{self.key}/meta")  # credential guard on every entry
-        text = json.dumps(_jsonable(full, f"{self.stage}/{self.key}/meta.json"), indent=2,
-                          sort_keys=True, allow_nan=False) + "\n"
-        _write_bytes_durable(self.tmp_dir / _META, text.encode("utf-8"))
-        _fsync_dir(self.tmp_dir)
-        final = self.store.path(self.stage, self.key)
-        final.parent.mkdir(parents=True, exist_ok=True)
+        text = json_bytes(full, f"{self.stage}/{self.key}/meta.json")
         self.closed = True
+        self.won = self._commit_local(text) if self.store.local else self._commit_object(text)
+        return self.won
+
+    def _commit_object(self, manifest: bytes) -> bool:
+        fs, final = self.store.fs, self.store.path(self.stage, self.key)
+        try:
+            if fs.exists(f"{final}/{_META}"):
+                return False  # another writer committed first
+            for entry in self.files.values():
+                fs.copy(f"{self.tmp_dir}/{entry['file']}", f"{final}/{entry['file']}")
+            fs.pipe_file(f"{final}/{_META}", manifest)
+            return True
+        finally:
+            self._remove_tmp()
+
+    def _commit_local(self, manifest: bytes) -> bool:
+        tmp = pathlib.Path(self.tmp_dir)
+        _write_bytes_durable(tmp / _META, manifest)
+        _fsync_dir(tmp)
+        final = pathlib.Path(self.store.path(self.stage, self.key))
+        final.parent.mkdir(parents=True, exist_ok=True)
         for attempt in range(2):
             try:
-                os.rename(self.tmp_dir, final)
+                os.rename(tmp, final)
             except OSError as exc:
                 if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST, errno.EACCES, errno.EPERM):
-                    shutil.rmtree(self.tmp_dir, ignore_errors=True)
+                    shutil.rmtree(tmp, ignore_errors=True)
                     raise
                 if (final / _META).is_file() or attempt == 1:
                     # another writer won (or the target cannot be replaced): discard ours
-                    shutil.rmtree(self.tmp_dir, ignore_errors=True)
+                    shutil.rmtree(tmp, ignore_errors=True)
                     if not (final / _META).is_file():
                         raise
-                    self.won = False
                     return False
                 # a directory without meta.json is not an artefact (debris): move it aside
-                debris = self.store.root / _TMP_DIR / f"debris.{self.stage}.{self.key}.{secrets.token_hex(4)}"
-                with contextlib.suppress(OSError):
-                    os.rename(final, debris)
-                    shutil.rmtree(debris, ignore_errors=True)
+                self.store._remove_local_dir(final)
             else:
                 _fsync_dir(final.parent)
-                self.won = True
                 return True
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def _remove_tmp(self) -> None:
+        if self.store.local:
+            shutil.rmtree(self.tmp_dir, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                self.store.fs.rm(self.tmp_dir, recursive=True)
 
     def abort(self) -> None:
         """Discard everything written so far (idempotent)."""
         self.closed = True
-        shutil.rmtree(self.tmp_dir, ignore_errors=True)
+        if self.store.local or self.files:
+            self._remove_tmp()
 
 
+# --------------------------------------------------------------------------- store
 class ArtefactStore:
-    """An artefact store rooted at ``root`` (default :func:`default_root`).
+    """An artefact store rooted at ``root``: a local path or an fsspec URL (default
+    :func:`default_root`).
 
-    The store object holds only its root path: it pickles cheaply to Dask workers.
+    ``refresh``: stage names whose artefacts are recomputed even when a valid one is
+    committed (``--refresh STAGE``). The store object holds only its URL and that set:
+    it pickles cheaply to Dask workers, which open the filesystem themselves.
     """
 
-    def __init__(self, root: str | os.PathLike | None = None):
-        self.root = pathlib.Path(root).expanduser() if root is not None else default_root()
-        self.root = self.root.absolute()
+    def __init__(self, root: str | os.PathLike | None = None, *, refresh: Iterable[str] = ()):
+        import fsspec
+
+        text = os.fspath(root) if root is not None else default_root()
+        options = {}
+        if fsspec.utils.get_protocol(text) not in ("file", "local", "memory"):
+            options["use_listings_cache"] = False  # other processes write: never trust a cached listing
+        self.fs, base = fsspec.core.url_to_fs(text, **options)
+        self.local = "file" in (self.fs.protocol if isinstance(self.fs.protocol, tuple) else (self.fs.protocol,))
+        if self.local:
+            self.root: pathlib.Path | str = pathlib.Path(base).expanduser().absolute()
+            self.url = str(self.root)
+        else:
+            self.root = base.rstrip("/")
+            self.url = self.fs.unstrip_protocol(self.root)
+        self.refresh = frozenset(refresh)
+        for stage in self.refresh:
+            validate_stage(stage)
         self._pending: dict[tuple[str, str, int], ArtefactWriter] = {}
         self._lock = threading.Lock()
 
     def __repr__(self) -> str:
-        return f"ArtefactStore({str(self.root)!r})"
+        return f"ArtefactStore({self.url!r})"
 
     def __reduce__(self):
-        return (ArtefactStore, (str(self.root),))
+        return (_rebuild_store, (self.url, tuple(sorted(self.refresh))))
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, ArtefactStore) and other.root == self.root
+        return isinstance(other, ArtefactStore) and other.url == self.url
 
     def __hash__(self) -> int:
-        return hash(self.root)
+        return hash(self.url)
+
+    def with_refresh(self, stages: Iterable[str]) -> ArtefactStore:
+        """The same store, recomputing ``stages`` on demand."""
+        return ArtefactStore(self.url, refresh=stages)
 
     # keys and paths ------------------------------------------------------------------
     @staticmethod
@@ -305,23 +336,27 @@ class ArtefactStore:
         """See :func:`make_key`."""
         return make_key(stage, params, code_version, upstream)
 
-    def path(self, stage: str, key: str) -> pathlib.Path:
-        """Final directory of artefact ``stage/key`` (whether or not it exists)."""
+    def _join(self, *parts: str) -> str:
+        return "/".join([str(self.root), *parts])
+
+    def path(self, stage: str, key: str) -> pathlib.Path | str:
+        """Final location of artefact ``stage/key`` (a Path for a local store, else the
+        fsspec path), whether or not it exists."""
         validate_stage(stage)
         validate_key(key)
-        return self.root / stage / key
+        p = self._join(stage, key)
+        return pathlib.Path(p) if self.local else p
 
     def exists(self, stage: str, key: str) -> bool:
-        """True iff the artefact is committed (its meta.json is in the final location)."""
-        return (self.path(stage, key) / _META).is_file()
+        """True iff the artefact is committed (its manifest is in the final location);
+        :meth:`verify` says whether it is also intact."""
+        return self.fs.isfile(f"{self.path(stage, key)}/{_META}")
 
     def keys(self, stage: str) -> list[str]:
         """Committed keys of ``stage``, sorted."""
         validate_stage(stage)
-        d = self.root / stage
-        if not d.is_dir():
-            return []
-        return sorted(p.name for p in d.iterdir() if KEY_RE.match(p.name) and (p / _META).is_file())
+        found = self.fs.glob(self._join(stage, "*", _META))
+        return sorted(k for k in (p.rstrip("/").split("/")[-2] for p in found) if KEY_RE.match(k))
 
     # writing -------------------------------------------------------------------------
     @contextlib.contextmanager
@@ -334,8 +369,7 @@ class ArtefactStore:
         ``meta`` may be updated inside the block through ``writer.meta`` (a dict).
         After the block, ``writer.won`` says whether this writer created the artefact.
         """
-        self.path(stage, key)  # validates
-        w = ArtefactWriter(self, stage, key)
+        w = self.begin(stage, key)
         w.meta = dict(meta or {})
         try:
             yield w
@@ -347,7 +381,7 @@ class ArtefactStore:
 
     def begin(self, stage: str, key: str) -> ArtefactWriter:
         """Start writing an artefact explicitly (call ``commit(meta)`` or ``abort()``)."""
-        self.path(stage, key)
+        self.path(stage, key)  # validates
         return ArtefactWriter(self, stage, key)
 
     def _pending_writer(self, stage: str, key: str) -> ArtefactWriter:
@@ -381,44 +415,115 @@ class ArtefactStore:
         if w is not None:
             w.abort()
 
-    # reading -------------------------------------------------------------------------
-    def read_meta(self, stage: str, key: str) -> dict[str, Any]:
-        """The artefact's meta.json; ArtefactNotFoundError if it is not committed."""
-        p = self.path(stage, key) / _META
-        try:
-            return json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ArtefactNotFoundError(f"no artefact {stage}/{key} in {self.root}") from None
+    def discard(self, stage: str, key: str) -> None:
+        """Remove artefact ``stage/key`` (manifest first, so it is never half-visible)."""
+        final = self.path(stage, key)
+        if self.local:
+            self._remove_local_dir(pathlib.Path(final))
+            return
+        with contextlib.suppress(FileNotFoundError):
+            self.fs.rm_file(f"{final}/{_META}")
+        with contextlib.suppress(FileNotFoundError):
+            self.fs.rm(final, recursive=True)
 
-    def _file(self, stage: str, key: str, name: str, kind: str) -> pathlib.Path:
+    def _remove_local_dir(self, final: pathlib.Path) -> None:
+        """Move a local artefact directory aside (one rename: it stops being an artefact at
+        once) and delete it."""
+        debris = pathlib.Path(self._join(_TMP_DIR, f"debris.{final.parent.name}.{final.name}.{secrets.token_hex(4)}"))
+        debris.parent.mkdir(parents=True, exist_ok=True)
+        with contextlib.suppress(OSError):
+            os.rename(final, debris)
+        shutil.rmtree(debris, ignore_errors=True)
+
+    # reading -------------------------------------------------------------------------
+    def _cat(self, path: str) -> bytes:
+        try:
+            return self.fs.cat_file(path)
+        except (FileNotFoundError, IsADirectoryError):
+            raise
+        except OSError as exc:
+            if getattr(exc, "errno", None) == errno.ENOENT:
+                raise FileNotFoundError(path) from exc
+            raise
+
+    def read_meta(self, stage: str, key: str) -> dict[str, Any]:
+        """The artefact's manifest; ArtefactNotFoundError if it is not committed,
+        ArtefactDamagedError if it is not a JSON object with a ``files`` mapping."""
+        p = f"{self.path(stage, key)}/{_META}"
+        try:
+            data = self._cat(p)
+        except FileNotFoundError:
+            raise ArtefactNotFoundError(f"no artefact {stage}/{key} in {self.url}") from None
+        try:
+            meta = json.loads(data.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ArtefactDamagedError(f"artefact {stage}/{key} in {self.url}: meta.json is not "
+                                       f"valid JSON ({exc})") from None
+        if not isinstance(meta, dict) or not isinstance(meta.get("files", {}), dict):
+            raise ArtefactDamagedError(f"artefact {stage}/{key} in {self.url}: meta.json is not a manifest")
+        return meta
+
+    def _verified_bytes(self, stage: str, key: str, name: str, entry: Mapping[str, Any]) -> bytes:
+        where = f"artefact {stage}/{key} in {self.url}: {entry.get('file', name)}"
+        if not isinstance(entry, Mapping) or not isinstance(entry.get("file"), str) \
+                or not _NAME_RE.match(entry["file"]):
+            raise ArtefactDamagedError(f"artefact {stage}/{key} in {self.url}: bad manifest entry for {name!r}")
+        if "sha256" not in entry:
+            raise ArtefactDamagedError(f"{where}: the manifest records no content hash (written "
+                                       "before hashes were recorded; recomputed)")
+        try:
+            data = self._cat(f"{self.path(stage, key)}/{entry['file']}")
+        except FileNotFoundError:
+            raise ArtefactDamagedError(f"{where}: missing") from None
+        if len(data) != entry.get("bytes"):
+            raise ArtefactDamagedError(f"{where}: {len(data)} bytes, the manifest says {entry.get('bytes')}")
+        if _sha256(data) != entry["sha256"]:
+            raise ArtefactDamagedError(f"{where}: content hash differs from the manifest (altered)")
+        return data
+
+    def verify(self, stage: str, key: str) -> dict[str, Any]:
+        """Check a committed artefact: its manifest parses and every listed file has the
+        recorded size and sha256. Returns the manifest; raises ArtefactNotFoundError
+        (not committed) or ArtefactDamagedError (what is wrong, naming the file)."""
+        meta = self.read_meta(stage, key)
+        for name, entry in meta.get("files", {}).items():
+            self._verified_bytes(stage, key, name, entry)
+        return meta
+
+    def _read_verified(self, stage: str, key: str, name: str, kind: str) -> bytes:
         meta = self.read_meta(stage, key)
         entry = meta.get("files", {}).get(name)
         if entry is None or entry.get("kind") != kind:
             have = ", ".join(f"{n} ({e.get('kind')})" for n, e in meta.get("files", {}).items()) or "none"
             raise ArtefactNotFoundError(f"artefact {stage}/{key} has no {kind} {name!r}; it has: {have}")
-        return self.path(stage, key) / entry["file"]
+        return self._verified_bytes(stage, key, name, entry)
 
     def read_table(self, stage: str, key: str, name: str):
-        """Read table ``name`` of a committed artefact as a pandas DataFrame."""
+        """Read table ``name`` of a committed artefact as a pandas DataFrame (verified)."""
         import pandas as pd
 
-        return pd.read_parquet(self._file(stage, key, name, "table"), engine="pyarrow")
+        return pd.read_parquet(io.BytesIO(self._read_verified(stage, key, name, "table")), engine="pyarrow")
 
     def read_json(self, stage: str, key: str, name: str) -> Any:
-        """Read JSON document ``name`` of a committed artefact."""
-        return json.loads(self._file(stage, key, name, "json").read_text(encoding="utf-8"))
+        """Read JSON document ``name`` of a committed artefact (verified)."""
+        return json.loads(self._read_verified(stage, key, name, "json").decode("utf-8"))
 
     # run summaries -------------------------------------------------------------------
-    def write_run_summary(self, run_name: str, summary: Mapping[str, Any]) -> pathlib.Path:
+    def write_run_summary(self, run_name: str, summary: Mapping[str, Any]) -> str:
         """Write a run's ``summary.json`` (e.g. ``RunCounter.summary()`` plus results) to
         ``<root>/runs/<UTC yyyymmddTHHMMSSZ>-<run_name>-<4 hex>/summary.json`` atomically;
-        returns the path. Runs are records, not cached artefacts: every run writes one."""
+        returns its location. Runs are records, not cached artefacts: every run writes one."""
         validate_stage(run_name)
         stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-        final = self.root / "runs" / f"{stamp}-{run_name}-{secrets.token_hex(2)}"
+        name = f"{stamp}-{run_name}-{secrets.token_hex(2)}"
+        data = json_bytes(summary, f"runs/{name}/summary.json")
+        if not self.local:
+            self.fs.pipe_file(self._join("runs", name, "summary.json"), data)  # one PUT: atomic
+            return self.fs.unstrip_protocol(self._join("runs", name, "summary.json"))
         w = ArtefactWriter(self, "runs", "0" * KEY_HEX_DIGITS)
+        final = pathlib.Path(self._join("runs", name))
         try:
-            w.write_json("summary", summary)
+            _write_bytes_durable(pathlib.Path(w.tmp_dir) / "summary.json", data)
             final.parent.mkdir(parents=True, exist_ok=True)
             os.rename(w.tmp_dir, final)
         finally:
@@ -427,29 +532,57 @@ class ArtefactStore:
 
     # housekeeping --------------------------------------------------------------------
     def clean_temp(self, older_than_s: float = 24 * 3600.0) -> int:
-        """Remove temporary directories left by crashed writers; return how many.
+        """Remove temporary prefixes left by killed writers; return how many.
 
-        A temporary directory is removed when its writer process (same host) is no
-        longer alive, or when it is older than ``older_than_s`` (other hosts sharing
-        the store). Live writers' directories are kept.
+        Removed when the writer process (same host, name ``<stage>.<key>.<host>.<pid>.<rand>``)
+        is no longer alive, or when it is older than ``older_than_s`` (writers on other hosts).
+        Live writers' prefixes are kept.
         """
-        tmp_root = self.root / _TMP_DIR
-        if not tmp_root.is_dir():
+        tmp_root = self._join(_TMP_DIR)
+        try:
+            entries = self.fs.ls(tmp_root, detail=False)
+        except FileNotFoundError:
             return 0
-        host = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:32] or "host"
-        now = time.time()
-        removed = 0
-        for d in tmp_root.iterdir():
-            parts = d.name.split(".")
-            stale = False
+        host, now, removed = _host(), time.time(), 0
+        for path in entries:
+            name = path.rstrip("/").rsplit("/", 1)[-1]
+            parts = name.split(".")
+            stale = name.startswith("debris.")
             if len(parts) == 5 and parts[2] == host and parts[3].isdigit():
-                stale = not _pid_alive(int(parts[3]))
-            try:
-                stale = stale or (now - d.stat().st_mtime) > older_than_s
-            except FileNotFoundError:
-                continue
+                stale = stale or not _pid_alive(int(parts[3]))
+            if not stale:
+                age = self._age_s(path, now)
+                if age is None:
+                    continue
+                stale = age > older_than_s
             if stale:
-                shutil.rmtree(d, ignore_errors=True)
+                with contextlib.suppress(FileNotFoundError):
+                    if self.local:
+                        shutil.rmtree(path, ignore_errors=True)
+                    else:
+                        self.fs.rm(path, recursive=True)
                 removed += 1
         return removed
 
+    def _age_s(self, path: str, now: float) -> float | None:
+        """Seconds since the newest file under ``path`` was written (None: gone)."""
+        if self.local:
+            try:
+                return now - os.stat(path).st_mtime
+            except FileNotFoundError:
+                return None
+        try:
+            files = self.fs.find(path) or [path]
+            stamps = [self.fs.modified(f) for f in files]
+        except FileNotFoundError:
+            return None
+        except NotImplementedError:  # a backend without modification times: keep it
+            return 0.0
+        newest = max(stamps)
+        if newest.tzinfo is None:
+            newest = newest.replace(tzinfo=_dt.UTC)
+        return now - newest.timestamp()
+
+
+def _rebuild_store(url: str, refresh: tuple[str, ...]) -> ArtefactStore:
+    return ArtefactStore(url, refresh=refresh)
