@@ -101,7 +101,7 @@ def test_flow_survives_a_killed_dask_worker(tmp_path, prefect_api):
     # the run completed with every artefact, each committed once
     orbit = summary["stages"]["demo-orbit"]
     assert orbit["computed"] + orbit["reused"] == len(altitudes) and summary["excluded"] == []
-    assert summary["stages"]["demo-total"] == {"computed": 1, "reused": 0}
+    assert summary["stages"]["demo-total"] == {"computed": 1, "reused": 0, "recomputed_damaged": 0}
     store = ArtefactStore(art)
     assert sorted(store.keys("demo-orbit")) == sorted(summary["keys"]["demo-orbit"])
     periods = store.read_table("demo-total", summary["keys"]["demo-total"], "periods")
