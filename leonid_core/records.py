@@ -115,7 +115,7 @@ def json_records(text: str, source: str, what: str = "JSON records") -> Iterator
         if isinstance(obj, dict) and isinstance(obj.get("data"), list):
             # metadata-wrapped response: line numbers are those of the objects in the text
             j = text.find("[", text.find('"data"', i))
-            yield from _array_items(text, j, source, dec)
+            yield from _array_items(text, j, source, dec, wrapped=True)
             return
         yield _line_of(text, i), obj
         return
@@ -124,7 +124,8 @@ def json_records(text: str, source: str, what: str = "JSON records") -> Iterator
     yield from _array_items(text, i, source, dec)
 
 
-def _array_items(text: str, i: int, source: str, dec: json.JSONDecoder) -> Iterator[tuple[int, object]]:
+def _array_items(text: str, i: int, source: str, dec: json.JSONDecoder,
+                 wrapped: bool = False) -> Iterator[tuple[int, object]]:
     n = len(text)
     i += 1
     while True:
@@ -134,7 +135,12 @@ def _array_items(text: str, i: int, source: str, dec: json.JSONDecoder) -> Itera
             yield _line_of(text, n), BadRecord("JSON array not terminated (file truncated?)")
             return
         if text[i] == "]":
-            return
+            if wrapped or not text[i + 1:].strip():
+                return
+            # a stray ']' with records after it: report it and read on (never drop the rest)
+            yield _line_of(text, i), BadRecord("unexpected ']' before the end of the file; reading on")
+            i += 1
+            continue
         line = _line_of(text, i)
         try:
             obj, end = dec.raw_decode(text, i)

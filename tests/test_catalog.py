@@ -140,7 +140,7 @@ def test_object_type_abbreviations_and_bad_input():
     sc = catalog.load_satcat(rows.assign(DECAY_DATE=["2000-01-01", "soon", "", ""]), source="s.csv")
     assert sc.table["norad_id"].tolist() == [1, 3, 4]
     (e,) = sc.report.quarantine
-    assert (e.source, e.line, e.code) == ("s.csv", 2, "field_format") and "unparsable decay date 'soon'" in e.reason
+    assert (e.source, e.line, e.code) == ("s.csv", 2, "field_format") and "unparsable or implausible decay date 'soon'" in e.reason
 
 
 # ---------------------------------------------------------------------------

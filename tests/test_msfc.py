@@ -104,7 +104,7 @@ def _lines(name="may2010f10.txt"):
         (lambda ls, i: ls.__setitem__(i, ls[i].replace("JUN", "JUX")), "unknown month"),
         (lambda ls, i: ls.insert(i, "<html><body>404 Not Found</body></html>"), "unexpected text"),
         (lambda ls, i: ls.pop(i), "does not follow"),
-        (lambda ls, i: ls.insert(i + 1, ls[i].replace(ls[i].split()[2], "999.9")), "repeated with different values"),
+        (lambda ls, i: ls.insert(i + 1, ls[i].replace(ls[i].split()[2], "299.9")), "repeated with different values"),
     ],
 )
 def test_malformed_file_names_file_and_line(tmp_path, mutate, message):
@@ -146,8 +146,35 @@ def test_archive_from_folders_counts_skips_and_duplicates(tmp_path):
     # a different file for the same month is an error naming both
     txt = (DATA / "may2010f10.txt").read_text().replace("  89.7  ", "  89.8  ", 1)
     (b / "may2010f10.txt").write_text(txt)
-    with pytest.raises(MsfcFormatError, match="differs from"):
-        msfc_io.load_archive([a, b])
+    arch = msfc_io.load_archive([a, b])
+    assert [str(m) for m in arch.issue_months] == ["2010-05", "2019-05", "2023-09"]
+    (q,) = arch.quarantine
+    assert q.code == "msfc_conflict" and q.source == str(b / "may2010f10.txt") and "differs from" in q.reason
+    assert arch.issues[0].source_path == str(a / "may2010f10.txt")
+
+
+def test_damaged_issues_are_quarantined_and_never_fallen_back_over(tmp_path):
+    """Values 1e20, an issue truncated to 14 rows: quarantined with file, line and code; the
+    rest of the archive loads; selecting at a date whose issue is quarantined is an error."""
+    for n in ("may2010f10.txt", "jan2010f10.txt", "may2019f10_prd.txt"):
+        shutil.copy(DATA / n, tmp_path / n)
+    ls = _lines("may2010f10.txt")
+    i = next(k for k, ln in enumerate(ls) if re.match(r"^\s*\d{4}\.", ln)) + 3
+    f = ls[i].split()
+    ls[i] = ls[i].replace(f" {f[2]} ", " 1e20 ", 1).replace("1e20", "100000000000000000000.0")
+    (tmp_path / "may2010f10.txt").write_text("\n".join(ls) + "\n")
+    ls = _lines("jan2010f10.txt")
+    first = next(k for k, ln in enumerate(ls) if re.match(r"^\s*\d{4}\.", ln))
+    (tmp_path / "jan2010f10.txt").write_text("\n".join(ls[:first + 14]) + "\n")
+    arch = msfc_io.load_archive([tmp_path])
+    assert [str(m) for m in arch.issue_months] == ["2019-05"]
+    by_file = {Path(q.source).name: q for q in arch.quarantine}
+    assert by_file["may2010f10.txt"].code == "msfc_range" and by_file["may2010f10.txt"].line == i + 1
+    assert by_file["jan2010f10.txt"].code == "msfc_incomplete" and "only 14 monthly rows" in by_file["jan2010f10.txt"].reason
+    assert arch.quirks["quarantined_files"] == 2
+    with pytest.raises(ValueError, match="quarantined .*may2010f10.txt: msfc_range"):
+        msfc.select_issue(arch, "2010-07-01")
+    assert msfc.select_issue(arch, "2019-07-01").name == "may2019f10_prd.txt"
 
 
 # ---------------------------------------------------------------- publication and selection

@@ -120,12 +120,28 @@ def _raw_records(path: Path) -> tuple[pd.DataFrame, list[tuple[int, str]]]:
     return pd.DataFrame(good), bad
 
 
+#: Plausible SATCAT launch/decay dates (Sputnik 1 .. 2100); anything else is a damaged value
+DATE_RANGE = (pd.Timestamp("1957-10-04"), pd.Timestamp("2100-01-01"))
+
+
+def _one_date(v: str):
+    try:
+        t = pd.Timestamp(v)
+    except (ValueError, OverflowError, TypeError):
+        return pd.NaT
+    if t is pd.NaT or t.tzinfo is not None or not DATE_RANGE[0] <= t < DATE_RANGE[1]:
+        return pd.NaT
+    return t
+
+
 def _date_values(s: pd.Series) -> tuple[pd.Series, pd.Series]:
-    """(datetime64[ns] with NaT for empty, mask of present-but-unparsable values)."""
+    """(datetime64[ns] with NaT for empty, mask of present-but-unparsable or implausible values
+    (outside :data:`DATE_RANGE`))."""
     raw = s.astype(object).where(s.notna(), None)
     raw = raw.map(lambda v: None if v is None or str(v).strip() in ("", "None", "null", "NaT") else str(v).strip())
-    out = pd.to_datetime(raw, errors="coerce", utc=False, format="mixed")
-    return out.astype("datetime64[ns]"), out.isna() & raw.notna()
+    parsed = {v: _one_date(v) for v in raw.dropna().unique()}
+    out = pd.Series([pd.NaT if pd.isna(v) else parsed[v] for v in raw], index=s.index, dtype="datetime64[ns]")
+    return out, out.isna() & raw.notna()
 
 
 def load_satcat(src: str | Path | pd.DataFrame, source: str | None = None) -> Satcat:
@@ -187,7 +203,8 @@ def load_satcat(src: str | Path | pd.DataFrame, source: str | None = None) -> Sa
     t["object_type"] = ot.map(lambda v: _TYPE_ABBREV.get(v, v))
     for canon, what in (("launch_date", "launch date"), ("decay_date", "decay date")):
         t[canon], bad_date = _date_values(raw[picked[canon]])
-        flag(bad_date, "field_format", raw[picked[canon]].map(lambda v, w=what: f"unparsable {w} {v!r}"))
+        flag(bad_date, "field_format",
+             raw[picked[canon]].map(lambda v, w=what: f"unparsable or implausible {w} {v!r} (1957-10-04 .. 2100)"))
     notes: list[str] = []
     if "rcs_size" in picked:
         rs = raw[picked["rcs_size"]].astype(object).where(raw[picked["rcs_size"]].notna(), None)

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from leonid_core.elements.report import QuarantineEntry
 from leonid_core.io.atomic import atomic_write_bytes
 from leonid_core.io.cache import cache_dir
 from leonid_core.io.http import Opener, http_get
@@ -164,8 +165,13 @@ def load_archive(directories=None, include_cache: bool = True) -> MsfcArchive:
     """Parse every issue in ``directories`` (default: the packaged archive, then the download cache).
 
     Files whose name is not an F10.7 issue name are skipped and listed in
-    ``skipped_files``. The same issue month found twice must have identical rows
-    (counted in ``quirks['duplicate_issue_files']``); otherwise MsfcFormatError.
+    ``skipped_files``. A damaged issue costs that issue only: it is quarantined
+    (``MsfcArchive.quarantine``: file, line, code -- ``msfc_format``, ``msfc_range``,
+    ``msfc_incomplete``, ``msfc_conflict`` -- and reason; counted in
+    ``quirks['quarantined_files']``) and the other issues load. The same issue month found
+    twice must have identical rows (counted in ``quirks['duplicate_issue_files']``); a
+    different second file for a month is quarantined as ``msfc_conflict`` (the first one,
+    packaged before cached, is kept).
     """
     if directories is None:
         directories = [packaged_archive_dir()]
@@ -176,6 +182,7 @@ def load_archive(directories=None, include_cache: bool = True) -> MsfcArchive:
     by_month: dict = {}
     skipped: list[str] = []
     quirks: Counter = Counter()
+    quarantine: list[QuarantineEntry] = []
     for d in directories:
         d = Path(d)
         if not d.is_dir():
@@ -186,7 +193,11 @@ def load_archive(directories=None, include_cache: bool = True) -> MsfcArchive:
             if not ISSUE_FILE_NAME_RE.match(path.name):
                 skipped.append(str(path))
                 continue
-            issue = parse_issue(path)
+            try:
+                issue = parse_issue(path)
+            except MsfcFormatError as exc:
+                quarantine.append(QuarantineEntry(str(path), exc.line, exc.code, str(exc)))
+                continue
             key = issue.issue_month
             if key in by_month:
                 other = by_month[key]
@@ -195,9 +206,11 @@ def load_archive(directories=None, include_cache: bool = True) -> MsfcArchive:
                     for a in ("f107_p95", "f107_p50", "f107_p5", "ap_p95", "ap_p50", "ap_p5")
                 )
                 if not same:
-                    raise MsfcFormatError(
-                        f"{path}: issue {key} differs from {other.source_path} (two different files for one month)"
-                    )
+                    quarantine.append(QuarantineEntry(
+                        str(path), None, "msfc_conflict",
+                        f"{path}: issue {key} differs from {other.source_path} (two different files for one "
+                        "month; the first is kept)"))
+                    continue
                 quirks["duplicate_issue_files"] += 1
                 continue
             by_month[key] = issue
@@ -210,7 +223,9 @@ def load_archive(directories=None, include_cache: bool = True) -> MsfcArchive:
     quirks["files_with_ap_p5_nonpositive"] = sum(i.n_ap_p5_nonpositive > 0 for i in issues)
     quirks["skipped_files"] = len(skipped)
     quirks.setdefault("duplicate_issue_files", 0)
-    return MsfcArchive(issues=issues, quirks=dict(quirks), skipped_files=tuple(skipped))
+    quirks["quarantined_files"] = len(quarantine)
+    return MsfcArchive(issues=issues, quirks=dict(quirks), skipped_files=tuple(skipped),
+                       quarantine=tuple(quarantine))
 
 
 def default_archive() -> MsfcArchive:

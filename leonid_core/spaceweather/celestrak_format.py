@@ -141,13 +141,27 @@ def _day_number(path, lineno, y: int, m: int, d: int) -> int:
         raise ValueError(f"{path}:{lineno}: invalid date {y:04d}-{m:02d}-{d:02d}") from None
 
 
-def _check_values(path, lineno, f_obs, f_adj, ap8, ap_d):
-    if not f_obs > 0 or not f_adj > 0:
-        bad = "F10.7_obs" if not f_obs > 0 else "F10.7_adj"
-        raise ValueError(f"{path}:{lineno}: field {bad}: F10.7 must be > 0 sfu (missing value?)")
-    for name, v in zip(_AP_FIELDS + ["Ap"], ap8 + [ap_d]):
-        if not 0 <= v <= 400:
-            raise ValueError(f"{path}:{lineno}: field {name}: ap value {v:g} outside 0..400")
+#: Plausible daily F10.7 [sfu] (observed or adjusted): the quietest Sun measured ~60 sfu (the
+#: files' minimum 52.5 adjusted), flare-contaminated daily values reach ~1000 (938.6 on
+#: 2011-03-07 in CelesTrak's file); anything outside is a damaged or missing value.
+F107_DAILY_RANGE_SFU = (30.0, 2000.0)
+#: Plausible 81-day F10.7 averages [sfu] (the files: 65.8..279.6)
+F107_AVERAGE_RANGE_SFU = (30.0, 600.0)
+#: ap / Ap scale [-] (defined on 0..400)
+AP_RANGE = (0.0, 400.0)
+
+
+def _check_values(path, lineno, f_obs, f_adj, ap8, ap_d, ctr=None, lst=None):
+    """Value ranges of one daily row; ValueError naming file, line, field and value."""
+    daily = (("F10.7_obs", f_obs), ("F10.7_adj", f_adj))
+    averages = (("F10.7_obs_ctr81", ctr), ("F10.7_obs_lst81", lst))
+    for fields, (lo, hi), unit in ((daily, F107_DAILY_RANGE_SFU, " sfu"),
+                                   (averages, F107_AVERAGE_RANGE_SFU, " sfu"),
+                                   (tuple(zip(_AP_FIELDS + ["Ap"], ap8 + [ap_d])), AP_RANGE, "")):
+        for name, v in fields:
+            if v is not None and not lo <= v <= hi:  # NaN fails too
+                raise ValueError(f"{path}:{lineno}: field {name}: {v:g}{unit} outside the plausible "
+                                 f"{lo:g}..{hi:g}{unit} (missing or damaged value?)")
 
 
 def load_sw_txt(path) -> SpaceWeatherHistory:
@@ -222,7 +236,7 @@ def load_sw_txt(path) -> SpaceWeatherHistory:
             f_obs = field(line, lineno, "F10.7_obs", float)
             ctr = field(line, lineno, "F10.7_obs_ctr81", float)
             lst = field(line, lineno, "F10.7_obs_lst81", float)
-            _check_values(path, lineno, f_obs, f_adj, ap8, ap_d)
+            _check_values(path, lineno, f_obs, f_adj, ap8, ap_d, ctr, lst)
             rows.add(lineno, day, f_obs, f_adj, ctr, lst, ap_d, ap8, _DAILY_SECTIONS[section])
     if section is not None:
         raise ValueError(f"{path}: file ends inside section {section} (missing 'END {section}')")
@@ -305,7 +319,7 @@ def load_sw_csv(path) -> SpaceWeatherHistory:
             f_adj = get("F10.7_ADJ", float)
             ctr = get("F10.7_OBS_CENTER81", float)
             lst = get("F10.7_OBS_LAST81", float)
-            _check_values(path, lineno, f_obs, f_adj, ap8, ap_d)
+            _check_values(path, lineno, f_obs, f_adj, ap8, ap_d, ctr, lst)
             rows.add(lineno, day, f_obs, f_adj, ctr, lst, ap_d, ap8, _CSV_TYPES[dtype])
     return rows.history("CelesTrak CSV layout", {"monthly-predicted (PRM)": n_prm})
 

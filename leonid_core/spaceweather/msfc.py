@@ -77,8 +77,27 @@ ISSUE_FILE_NAME_RE = re.compile(r"^([a-z]{3})(\d{4})f10(|_prd|-prd)\.txt$")
 PUBLICATION_RULES = ("next-month", "mid-month")
 
 
+#: An issue's table runs from issue month - 6 to the end of the predicted solar cycle: every
+#: one of the 325 published issues 1999-03..2026-03 has 132..262 monthly rows. Fewer than
+#: this many rows is a truncated file (code ``msfc_incomplete``).
+MIN_ISSUE_MONTHS = 120
+
+#: Plausible 13-month smoothed values (all published issues: F10.7 54..241 sfu, Ap -2.3..27);
+#: a value outside is a damaged row (code ``msfc_range``).
+F107_RANGE_SFU = (30.0, 400.0)
+AP_RANGE = (-10.0, 400.0)
+
+
 class MsfcFormatError(ValueError):
-    """An MSFC issue file is malformed (the message names the file and line)."""
+    """An MSFC issue file is malformed (the message names the file and line).
+
+    ``code``: the quarantine code (``msfc_format``, ``msfc_range``, ``msfc_incomplete``,
+    ``msfc_conflict``); ``line``: the 1-based line, when one line is at fault."""
+
+    def __init__(self, message: str, code: str = "msfc_format", line: int | None = None):
+        super().__init__(message)
+        self.code = code
+        self.line = line
 
 
 @dataclass(frozen=True)
@@ -166,6 +185,10 @@ class MsfcArchive:
     issues: tuple[MsfcIssue, ...]
     quirks: dict = field(default_factory=dict)
     skipped_files: tuple[str, ...] = ()
+    #: issue files that could not be used, as QuarantineEntry (file, line, code, reason);
+    #: their months are absent from ``issues`` and :func:`select_issue` refuses to fall back
+    #: over them
+    quarantine: tuple = ()
 
     def __len__(self) -> int:
         return len(self.issues)
@@ -263,24 +286,32 @@ def parse_issue_text(text: str, name: str, source_path: str = "") -> MsfcIssue:
         if _DATA_START.match(line):
             m = _DATA_LINE.match(line)
             if not m:
-                raise MsfcFormatError(f"{where}: malformed data row {s!r} (expected year.frac MON and 6 numbers)")
+                raise MsfcFormatError(f"{where}: malformed data row {s!r} (expected year.frac MON and 6 numbers)", line=lineno)
             if not (saw_title and saw_flux_header):
-                raise MsfcFormatError(f"{where}: data row before the '13-MONTH SMOOTH' / '10.7 CM SOLAR FLUX' header")
+                raise MsfcFormatError(f"{where}: data row before the '13-MONTH SMOOTH' / '10.7 CM SOLAR FLUX' header", line=lineno)
             dec_year = float(m.group(1))
             mon_name = m.group(2).lower()
             if mon_name not in MONTHS:
-                raise MsfcFormatError(f"{where}: unknown month {m.group(2)!r}")
+                raise MsfcFormatError(f"{where}: unknown month {m.group(2)!r}", line=lineno)
             mon = MONTHS.index(mon_name) + 1
             year = int(dec_year)
             if abs(dec_year - (year + (mon - 1) / 12.0)) > 0.005:
-                raise MsfcFormatError(f"{where}: decimal year {dec_year} does not match month {m.group(2)}")
+                raise MsfcFormatError(f"{where}: decimal year {dec_year} does not match month {m.group(2)}", line=lineno)
             vals = tuple(float(v) for v in m.groups()[2:])
             month = np.datetime64(f"{year:04d}-{mon:02d}", "M")
             f95, f50, f5, a95, a50, a5 = vals
+            lo, hi = F107_RANGE_SFU
+            if not all(lo <= v <= hi for v in vals[:3]):
+                raise MsfcFormatError(f"{where}: F10.7 {vals[:3]} outside the plausible {lo:g}..{hi:g} sfu",
+                                      "msfc_range", lineno)
+            lo, hi = AP_RANGE
+            if not all(lo <= v <= hi for v in vals[3:]):
+                raise MsfcFormatError(f"{where}: Ap {vals[3:]} outside the plausible {lo:g}..{hi:g}",
+                                      "msfc_range", lineno)
             if not (f95 >= f50 >= f5 > 0):
-                raise MsfcFormatError(f"{where}: F10.7 percentiles not ordered p95 >= p50 >= p5 > 0: {vals[:3]}")
+                raise MsfcFormatError(f"{where}: F10.7 percentiles not ordered p95 >= p50 >= p5 > 0: {vals[:3]}", line=lineno)
             if not (a95 >= a50 >= a5) or a50 < 0:
-                raise MsfcFormatError(f"{where}: Ap percentiles not ordered p95 >= p50 >= p5, p50 >= 0: {vals[3:]}")
+                raise MsfcFormatError(f"{where}: Ap percentiles not ordered p95 >= p50 >= p5, p50 >= 0: {vals[3:]}", line=lineno)
             if rows:
                 prev = rows[-1][0]
                 if month == prev:
@@ -292,7 +323,7 @@ def parse_issue_text(text: str, name: str, source_path: str = "") -> MsfcIssue:
                     n_dup += 1
                     continue
                 if month != prev + 1:
-                    raise MsfcFormatError(f"{where}: month {month} does not follow {prev}")
+                    raise MsfcFormatError(f"{where}: month {month} does not follow {prev}", line=lineno)
             elif month != issue_month - 6:
                 raise MsfcFormatError(
                     f"{where}: first row is {month}, expected issue month - 6 = {issue_month - 6} "
@@ -302,14 +333,15 @@ def parse_issue_text(text: str, name: str, source_path: str = "") -> MsfcIssue:
             row_lines.append(lineno)
             continue
         if not _is_header_line(s):
-            raise MsfcFormatError(f"{where}: unexpected text {s[:60]!r} (not a header or data row)")
+            raise MsfcFormatError(f"{where}: unexpected text {s[:60]!r} (not a header or data row)", line=lineno)
         up = s.upper()
         saw_title |= "13-MONTH SMOOTH" in up
         saw_flux_header |= "10.7 CM SOLAR FLUX" in up
     if not rows:
         raise MsfcFormatError(f"{name}: no data rows")
-    if len(rows) < 12:
-        raise MsfcFormatError(f"{name}: only {len(rows)} monthly rows (a truncated file?)")
+    if len(rows) < MIN_ISSUE_MONTHS:
+        raise MsfcFormatError(f"{name}: only {len(rows)} monthly rows (truncated? every published issue has "
+                              f"at least 132; {MIN_ISSUE_MONTHS} required)", "msfc_incomplete")
     months = np.array([r[0] for r in rows], dtype="datetime64[M]")
     v = np.array([r[1] for r in rows], dtype=float)
     return MsfcIssue(
@@ -354,6 +386,18 @@ def select_issue(archive: MsfcArchive, at, rule: str = "next-month") -> MsfcIssu
         raise ValueError("select_issue: the MSFC archive is empty")
     pub = publication_mjd(archive.issue_months, rule)
     ok = np.nonzero(pub <= at_mjd)[0]
+    chosen = archive.issue_months[int(ok[-1])] if ok.size else None
+    newer = []  # issues published by `at`, newer than the chosen one, but unusable: no silent fallback
+    for q in archive.quarantine:
+        try:
+            month = parse_issue_name(Path(q.source).name)
+        except MsfcFormatError:
+            continue
+        if publication_mjd(month, rule) <= at_mjd and (chosen is None or month > chosen):
+            newer.append((month, q))
+    if newer:
+        _, q = max(newer, key=lambda mq: mq[0])
+        raise ValueError(f"the MSFC issue published by {at} is quarantined ({q.source}: {q.code}: {q.reason})")
     if ok.size == 0:
         from leonid_core.timeutil import mjd_to_iso
 
