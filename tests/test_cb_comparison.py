@@ -139,15 +139,15 @@ def test_cb_sources_share_set_ups_and_the_comparison_is_recomputable(tmp_path):
     common = dict(histories=str(hist), scenarios=["historical"], dispersions=[0.1], cases=4, n_boot=20,
                   artefacts=str(tmp_path / "art"), discos=str(DISCOS))
     s1 = _direct(out=str(tmp_path / "tle"), figures=False, **common)
-    assert s1["cb_source"] == "tle" and s1["stages"]["propagate"] == {"computed": 2, "reused": 0}
+    assert s1["cb_source"] == "tle" and s1["stages"]["propagate"] == {"computed": 2, "reused": 0, "recomputed_damaged": 0}
 
     # the comparison adds only the DISCOS propagations and their score
     out = tmp_path / "cmp"
     s2 = _direct(out=str(out), figures=True, compare_cb_sources=True, **common)
-    assert s2["stages"]["ingest"] == {"computed": 0, "reused": 2}
-    assert s2["stages"]["cb"] == {"computed": 0, "reused": 2}
-    assert s2["stages"]["propagate"] == {"computed": 2, "reused": 2}
-    assert s2["stages"]["score"] == {"computed": 1, "reused": 1}
+    assert s2["stages"]["ingest"] == {"computed": 0, "reused": 2, "recomputed_damaged": 0}
+    assert s2["stages"]["cb"] == {"computed": 0, "reused": 2, "recomputed_damaged": 0}
+    assert s2["stages"]["propagate"] == {"computed": 2, "reused": 2, "recomputed_damaged": 0}
+    assert s2["stages"]["score"] == {"computed": 1, "reused": 1, "recomputed_damaged": 0}
     assert s2["median_crps_days"] == s1["median_crps_days"]  # the TLE numbers on top, unchanged
     for name in ("cb_comparison.json", "cb_comparison.parquet", "historical_cb_comparison.png",
                  "historical_discos_scores.png", "test_set.parquet", "test_set_traces.parquet",
@@ -186,7 +186,7 @@ def test_cb_sources_share_set_ups_and_the_comparison_is_recomputable(tmp_path):
     raw.to_parquet(tmp_path / "discos_no_mass.parquet")
     s4 = _direct(out=str(tmp_path / "discos2"), figures=False, cb_source="discos",
                  **{**common, "discos": str(tmp_path / "discos_no_mass.parquet")})
-    assert s4["n_objects"] == 1 and s4["stages"]["propagate"] == {"computed": 0, "reused": 1}
+    assert s4["n_objects"] == 1 and s4["stages"]["propagate"] == {"computed": 0, "reused": 1, "recomputed_damaged": 0}
     assert any(e["norad_id"] == 42775 and "mass missing" in e["reason"] for e in s4["excluded"])
 
 
