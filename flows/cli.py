@@ -38,6 +38,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as exc:  # domain errors carry a clear message
         print(f"leonid {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        from tasks.progress import progress_enabled
+
+        progress_enabled(False)
 
 
 if __name__ == "__main__":  # pragma: no cover

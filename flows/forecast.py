@@ -13,22 +13,33 @@ from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from tasks.forecast_tasks import forecast_object_step
 
+FIGURE = "forecast_deorbit_dates.png"
+
+
+def default_at() -> str:
+    """Now (UTC) to the minute, as the ISO string the forecast reports."""
+    return dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%MZ")
+
 
 def forecast(executor, histories: str | None = None, watch_list: str | None = None, at: str | None = None,
-             cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
+             cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
              out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
-             cb_source: str = "tle", discos: str | None = None, refresh: list[str] | None = None) -> dict:
-    """Latest TLEs -> C_B -> the MSFC forecast published by ``at`` (default: now, UTC) ->
-    the deorbit distribution per object. Objects that cannot be forecast are listed with why.
+             tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
+             space_weather_file: str | None = None, cb_source: str = "tle", discos: str | None = None,
+             refresh: list[str] | None = None) -> dict:
+    """Latest element sets -> C_B -> observed space weather then the MSFC forecast published by
+    ``at`` (default: now, UTC) -> the deorbit distribution per object. Objects that cannot be
+    forecast are listed with why; ``out``: forecast.json, forecast.md and the figure there.
 
     ``cb_source="discos"``: C_B = 2.2 xSectAvg / mass from the DISCOS table ``discos`` instead of
     the TLE estimate (objects without mass/area are listed as not forecast, with the reason)."""
     from leonid_core.backtest.cb_source import check_cb_source
     from flows.ingest import fetch_latest_histories
-    from leonid_core.timeutil import to_mjd
+    from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     store = stages.open_store(artefacts, refresh)
     counter = RunCounter(["ingest", "forecast"])
+    notes: list[str] = []
     ids = list(norad_ids or [])
     if watch_list:
         import pandas as pd
@@ -36,42 +47,92 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
         ids += [int(i) for i in pd.read_csv(watch_list)["norad_id"]]
     if histories is None:
         if not ids:
-            raise ValueError("forecast: give a histories directory or a watch-list")
-        histories = str(fetch_latest_histories(ids))
-    at_mjd = float(to_mjd(at)) if at else float(to_mjd(dt.datetime.now(dt.timezone.utc).replace(tzinfo=None)))
+            raise ValueError("forecast: give --histories DIR, --watch-list FILE or --norad-ids")
+        histories = str(fetch_latest_histories(ids, notes))
+    at = at or default_at()
+    at_mjd = float(to_mjd(at.rstrip("Z")))
     ingested = stages.ingest_stage(executor, store, counter, histories, ids or None)
-    sw_key, sw_in = bt.split_sw(bt.space_weather_params())
+    sw_key, sw_in = bt.split_sw(bt.space_weather_params(space_weather_file))
     catalog, discos_summary = None, None
     if check_cb_source(cb_source) != "tle":
         catalog, discos_summary = stages.discos_cb_stage(counter, {n: v["key"] for n, v in ingested.items()}, discos,
                                                          stage="forecast", runs="forecasts")
     items = [{"params": {"norad_id": nid, "at_mjd": at_mjd, "cases": int(cases), "dispersion": float(dispersion),
-                         "lookback_days": lookback_days, **sw_key,
+                         "lookback_days": lookback_days, "tle_warn_days": float(tle_warn_days),
+                         "space_weather_warn_days": float(space_weather_warn_days), **sw_key,
                          **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid]})},
-              "inputs": sw_in, "upstream": {"ingest": v["key"]}, "item": str(nid)} for nid, v in sorted(ingested.items())
-             if catalog is None or nid in catalog]
-    res = executor.map_steps(forecast_object_step, store, items, counter=counter, progress_key="forecast-progress")
-    forecasts = [store.read_json("forecast", r.key, "summary") for r in res if r.ok]
-    summary = {"at": at or "now", "at_mjd": at_mjd, "cb_source": cb_source, "discos": discos_summary,
-               "forecasts": forecasts, **counter.summary()}
+              "inputs": {**sw_in, "history_file": v.get("path")}, "upstream": {"ingest": v["key"]}, "item": str(nid)}
+             for nid, v in sorted(ingested.items()) if catalog is None or nid in catalog]
+    res = executor.map_steps(forecast_object_step, store, items, counter=counter, progress_key="forecast-progress",
+                             progress_description=f"forecast: {len(items)} objects")
+    ok = [r for r in res if r.ok]
+    forecasts = [store.read_json("forecast", r.key, "summary") for r in ok]
+    summary = {"at": mjd_to_iso(at_mjd), "at_mjd": at_mjd, "histories": str(histories), "n_objects": len(ingested),
+               "cb_source": cb_source, "discos": discos_summary, "notes": notes, "forecasts": forecasts,
+               **counter.summary()}
+    if not forecasts:
+        summary["message"] = no_forecast_message(summary)
     if out:
-        from tasks.report_tasks import summary_json
+        summary["report"] = write_forecast_report(store, Path(out), summary, ok)
+    if executor.uses_prefect:
+        from leonid_core.operations.report_markdown import forecast_markdown
+        from tasks.artefact_tasks import publish_markdown, publish_table
 
-        summary_json(Path(out) / "forecast.json", summary)
-    if executor.uses_prefect and forecasts:
-        from tasks.artefact_tasks import publish_table
-
-        publish_table([{k: f[k] for k in ("norad_id", "nominal_deorbit", "median_lifetime_years",
-                                          "p_deorbit_within_1y")} | f["deorbit_quantiles"] for f in forecasts],
-                      key="forecast-table", description="Deorbit-date distributions")
+        publish_markdown(forecast_markdown(summary, summary.get("report", {}).get("figure")), key="forecast-report",
+                         description=f"Deorbit forecast at {summary['at']}")
+        if forecasts:
+            publish_table([{k: f[k] for k in ("norad_id", "nominal_deorbit", "median_lifetime_years",
+                                              "p_deorbit_within_1y", "p_deorbit_within_5y", "p_deorbit_within_25y",
+                                              "cb_m2_per_kg", "cb_sigma_m2_per_kg")} | f["deorbit_quantiles"]
+                           for f in forecasts], key="forecast-table", description="Deorbit-date distributions")
     return summary
+
+
+def no_forecast_message(summary: dict) -> str:
+    """Why nothing was forecast, in one line (the commonest exclusion reason and a way out)."""
+    from collections import Counter
+
+    reasons = Counter()
+    for e in summary.get("excluded", []):
+        r = e["reason"]
+        reasons["no element set in the 30 days before the date (not flying then)" if "not known to be flying" in r
+                else ("fewer than 3 element sets before the date" if "fewer than 3" in r else r)] += 1
+    top = "; ".join(f"{n} x {r}" for r, n in reasons.most_common(3)) or "no object in the input"
+    where = summary["histories"]
+    if Path(where).resolve() == stages.embedded_sample_dir().resolve():
+        where = "the embedded sample (six objects that decayed in 2024)"
+    return (f"no object forecast at {summary['at'][:10]} out of {summary['n_objects']} in {where}: "
+            f"{top}. Give objects flying then (--watch-list, --norad-ids, --histories) or another --at.")
+
+
+def write_forecast_report(store, out: Path, summary: dict, results) -> dict:
+    """forecast.json (per-object summaries), forecast.md and the deorbit-date figure in ``out``."""
+    from leonid_core.operations.report_markdown import forecast_markdown
+    from leonid_core.io.atomic import atomic_write_text
+    from tasks.report_tasks import summary_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    report = {"json": str(out / "forecast.json"), "markdown": str(out / "forecast.md")}
+    if results:
+        from leonid_core.plotting.lifetime import plot_deorbit_distributions
+
+        rows = []
+        for r in results:
+            c = store.read_table("forecast", r.key, "cases")
+            rows.append({"norad_id": int(c["norad_id"].iloc[0]), "deorbit_mjd": c["deorbit_mjd"].to_numpy(float)})
+        plot_deorbit_distributions(rows, summary["at_mjd"], out / FIGURE)
+        report["figure"] = FIGURE
+    summary_json(out / "forecast.json", summary | {"report": report})
+    atomic_write_text(out / "forecast.md", forecast_markdown(summary, report.get("figure")))
+    return report
 
 
 @flow(name="leonid-forecast", task_runner=default_task_runner())
 def forecast_flow(histories: str | None = None, watch_list: str | None = None, at: str | None = None,
-                  cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
+                  cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
                   out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
-                  cb_source: str = "tle", discos: str | None = None,
+                  tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
+                  space_weather_file: str | None = None, cb_source: str = "tle", discos: str | None = None,
                   refresh: list[str] | None = None) -> dict:
     return forecast(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days, out, artefacts,
-                    norad_ids, cb_source, discos, refresh)
+                    norad_ids, tle_warn_days, space_weather_warn_days, space_weather_file, cb_source, discos, refresh)

@@ -30,33 +30,13 @@ def ingest(executor, histories: str | None = None, watch_list: str | None = None
     return {**counter.summary(), "keys": {str(k): v["key"] for k, v in keys.items()}}
 
 
-def fetch_latest_histories(norad_ids: list[int]):
-    """Latest CelesTrak GP element sets of the objects, appended to a cached histories dir."""
-    import datetime as dt
-
-    import pandas as pd
-
+def fetch_latest_histories(norad_ids: list[int], notes: list[str] | None = None):
+    """Latest element sets of the objects appended to the cached histories folder
+    (:func:`leonid_core.io.latest_elements.fetch_latest_element_sets`; offline: the cache)."""
     from leonid_core.io.cache import cache_dir
-    from leonid_core.io.celestrak import fetch_gp_many
+    from leonid_core.io.latest_elements import fetch_latest_element_sets
 
-    root = cache_dir("watch_histories")
-    (root / "histories").mkdir(parents=True, exist_ok=True)
-    table, report = fetch_gp_many(norad_ids, fmt="tle")
-    rows = []
-    for nid, g in table.groupby("norad_id"):
-        path = root / "histories" / f"{int(nid)}.tle"
-        old = path.read_text() if path.exists() else ""
-        new = "".join(f"{r.object_name or nid}\n{r.line1}\n{r.line2}\n" for r in g.itertuples()
-                      if r.line1 not in old)
-        path.write_text(old + new)
-        rows.append({"norad_id": int(nid), "decay_date": None, "format": "3le",
-                     "source": f"celestrak {dt.date.today()}"})
-    if report.object_problems:
-        import logging
-
-        logging.getLogger("leonid").warning("watch-list fetch: %s", "; ".join(map(str, report.object_problems)))
-    pd.DataFrame(rows).to_csv(root / "index.csv", index=False)
-    return root
+    return fetch_latest_element_sets(norad_ids, cache_dir("watch_histories"), notes=notes)
 
 
 @flow(name="leonid-ingest", task_runner=default_task_runner())

@@ -173,6 +173,9 @@ def prefect_api(*, startup_timeout_s: float = 60.0) -> Iterator[str]:
             w.stop()
         server.stop()
         raise
+    from tasks.progress import announce
+
+    announce(f"temporary Prefect server: UI at {server.api_url.removesuffix('/api')}")
     previous = os.environ.get("PREFECT_API_URL")
     os.environ["PREFECT_API_URL"] = server.api_url
     try:
@@ -339,24 +342,29 @@ class DirectExecutor:
         returns the StepResults in item order and records them in ``counter``."""
         from tasks.artefact_tasks import StageFailedError
 
+        from tasks.progress import stage_progress
+
         batches = chunks(items, batch_size) if items else []
         outcomes: list[Any] = []
-        if self.max_workers == 1 or len(batches) <= 1:
-            for b in batches:
-                try:
-                    outcomes.append(step.run_batch(store, b))
-                except Exception as exc:  # noqa: BLE001 - collected, raised after all batches
-                    outcomes.append(exc)
-        else:
-            from concurrent.futures import ProcessPoolExecutor
-
-            with ProcessPoolExecutor(self.max_workers) as pool:
-                futs = [pool.submit(step.run_batch, store, b) for b in batches]
-                for f in futs:
+        with stage_progress(step.stage, len(items)) as bar:
+            if self.max_workers == 1 or len(batches) <= 1:
+                for b in batches:
                     try:
-                        outcomes.append(f.result())
+                        outcomes.append(step.run_batch(store, b))
                     except Exception as exc:  # noqa: BLE001 - collected, raised after all batches
                         outcomes.append(exc)
+                    bar.advance(len(b))
+            else:
+                from concurrent.futures import ProcessPoolExecutor
+
+                with ProcessPoolExecutor(self.max_workers) as pool:
+                    futs = [pool.submit(step.run_batch, store, b) for b in batches]
+                    for b, f in zip(batches, futs):
+                        try:
+                            outcomes.append(f.result())
+                        except Exception as exc:  # noqa: BLE001 - collected, raised after all batches
+                            outcomes.append(exc)
+                        bar.advance(len(b))
         results, failures = [], []
         for b, out in zip(batches, outcomes):
             if isinstance(out, BaseException):
@@ -397,7 +405,7 @@ class PrefectExecutor:
         batches = chunks(items, batch_size)
         futures = [step.batch.submit(store, b) for b in batches]
         return gather_steps(futures, counter, stage=step.stage, progress_key=progress_key,
-                            progress_description=progress_description
+                            batch_sizes=[len(b) for b in batches], progress_description=progress_description
                             or f"{step.stage}: {len(items)} artefacts in {len(batches)} tasks")
 
     def logger(self):

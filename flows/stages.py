@@ -84,8 +84,9 @@ def ingest_stage(executor, store, counter, histories: str | None, norad_ids=None
                       "inputs": {"path": str(e.path)}, "item": str(e.norad_id)})
     res = executor.map_steps(bt.ingest_object, store, items, batch_size=_batch(executor, "ingest", len(items)),
                              counter=counter, progress_key="ingest-progress")
-    return {int(r.item): {"key": r.key, "decay_mjd": decay[int(r.item)], **described[int(r.item)]}
-            for r in res if r.ok}
+    paths = {int(i["item"]): i["inputs"]["path"] for i in items}
+    return {int(r.item): {"key": r.key, "decay_mjd": decay[int(r.item)], "path": paths[int(r.item)],
+                          **described[int(r.item)]} for r in res if r.ok}
 
 
 def _text(v) -> str | None:

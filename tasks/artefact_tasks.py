@@ -334,6 +334,7 @@ def gather_steps(
     stage: str = "stage",
     progress_key: str | None = None,
     progress_description: str | None = None,
+    batch_sizes: Sequence[int] | None = None,
 ) -> list[StepResult]:
     """Wait for every future of a stage (each returning a StepResult or a list of them),
     record them in ``counter``, update a progress artifact, and return the results in
@@ -345,20 +346,25 @@ def gather_steps(
     """
     futures = list(futures)
     index = {id(f): i for i, f in enumerate(futures)}
+    n_items = sum(batch_sizes) if batch_sizes else None
+    from tasks.progress import stage_progress
+
     progress = Progress(len(futures), key=progress_key, description=progress_description)
     out: list[Any] = [None] * len(futures)
     failures: list[tuple[str, BaseException]] = []
     log = run_logger()
-    for fut in as_completed(futures):
-        i = index[id(fut)]
-        try:
-            value = fut.result()
-        except BaseException as exc:  # noqa: BLE001 - collect, report after all are done
-            failures.append((_future_label(fut), exc))
-            log.error("%s task %s failed: %s: %s", stage, fut.task_run_id, type(exc).__name__, exc)
-        else:
-            out[i] = value
-        progress.advance()
+    with stage_progress(stage, n_items if n_items is not None else len(futures)) as bar:
+        for fut in as_completed(futures):
+            i = index[id(fut)]
+            try:
+                value = fut.result()
+            except BaseException as exc:  # noqa: BLE001 - collect, report after all are done
+                failures.append((_future_label(fut), exc))
+                log.error("%s task %s failed: %s: %s", stage, fut.task_run_id, type(exc).__name__, exc)
+            else:
+                out[i] = value
+            progress.advance()
+            bar.advance(batch_sizes[i] if batch_sizes else 1)
     results: list[StepResult] = []
     for value in out:
         if value is None:

@@ -19,16 +19,19 @@ def forecast_object_step(store: ArtefactStore, params: dict, upstream: dict) -> 
     """Deorbit-date distribution of one object at ``params['at_mjd']`` (upstream: ingest);
     ``cb_source``/``catalog_cb_m2_per_kg`` in params (absent = tle): a catalog C_B instead."""
     from leonid_core.io.msfc_files import default_archive
-    from leonid_core.operations.lifetime_forecast import forecast_object
+    from leonid_core.operations.lifetime_forecast import AgeThresholds, forecast_object
 
     table = store.read_table("ingest", upstream["ingest"], "tle")
+    ages = AgeThresholds(tle_warn_days=float(params.get("tle_warn_days", 3.0)),
+                         space_weather_warn_days=float(params.get("space_weather_warn_days", 7.0)))
     try:
         f = forecast_object(int(params["norad_id"]), table, float(params["at_mjd"]),
                             _history(params["space_weather_file"]), archive=default_archive(),
                             n_dispersed=int(params["cases"]),
                             dispersion=float(params["dispersion"]), lookback_days=params["lookback_days"],
                             catalog_cb_m2_per_kg=params.get("catalog_cb_m2_per_kg"),
-                            cb_source=params.get("cb_source", "tle"))
+                            cb_source=params.get("cb_source", "tle"), ages=ages,
+                            source_file=params.get("history_file"))
     except ValueError as exc:  # e.g. no MSFC issue / observations too old for the date
         if isinstance(exc, (ForecastNotPossible, SpaceWeatherCoverageError)):
             raise

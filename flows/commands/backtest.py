@@ -55,6 +55,7 @@ def register(sub) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", required=True, metavar="OUTDIR", help="output directory")
     p.add_argument("--json", action="store_true", help="print summary.json instead of the table")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     add_runtime_arguments(p)
     p.set_defaults(func=run)
 
@@ -87,6 +88,10 @@ def run(args) -> int:
     from flows.runtime import configure_prefect_env, refresh_stages
 
     configure_prefect_env()
+    from tasks.progress import announce, progress_enabled
+
+    progress_enabled(not args.quiet and not args.json)
+    announce(f"outputs in {args.out}")
     scenarios = parse_scenarios(args.scenario)
     dispersions = parse_dispersions(args.dispersion)
     histories = Path(args.histories) if args.histories else embedded_sample_dir()

@@ -7,57 +7,94 @@ def register(sub) -> None:
     from flows.runtime import add_runtime_arguments
 
     p = sub.add_parser("forecast", help="deorbit-date distribution of objects flying at a date",
-                       description="Latest TLEs -> C_B (lookback window) -> the MSFC forecast published by the "
-                       "date -> Monte Carlo deorbit-date distribution (predictive-scenario dispersion).")
+                       description="Latest element sets -> C_B -> observed space weather, then the MSFC forecast "
+                       "published by the date -> Monte Carlo deorbit-date distribution (predictive-scenario "
+                       "dispersion). Data ages are reported; old element sets or space weather give warnings.")
     p.add_argument("--histories", default=None, metavar="DIR",
-                   help="histories directory (index.csv + histories/); default: the embedded sample")
-    p.add_argument("--watch-list", default=None, help="CSV with a norad_id column (objects to forecast; "
-                   "without --histories their latest element sets are fetched from CelesTrak)")
+                   help="local histories directory (index.csv + histories/); default: the embedded sample, or "
+                   "with --watch-list / --norad-ids the latest element sets fetched online (cached)")
+    p.add_argument("--watch-list", default=None, help="CSV with a norad_id column (objects to forecast)")
     p.add_argument("--norad-ids", default=None, help="comma list: only these objects")
-    p.add_argument("--at", default=None, help="forecast date (ISO, UTC; default now)")
+    p.add_argument("--at", default=None, help="forecast date (ISO, UTC; default: the current time)")
     p.add_argument("--cases", type=int, default=100, help="dispersed cases (default 100)")
     p.add_argument("--dispersion", type=float, default=0.10, help="drag dispersion d (default 0.10)")
-    p.add_argument("--lookback-days", type=float, default=30.0, help="C_B lookback (default 30; 0 = all data)")
+    p.add_argument("--lookback-days", type=float, default=0.0,
+                   help="C_B window ending at the latest element set [days] (default 0 = all data)")
     p.add_argument("--cb-source", choices=("tle", "discos"), default="tle",
                    help="tle = C_B estimated from the element sets (default); discos = 2.2 xSectAvg / mass "
                         "from the DISCOS table of --discos")
     p.add_argument("--discos", default=None, metavar="FILE",
                    help="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
-    p.add_argument("--out", default=None, help="write OUT/forecast.json")
+    p.add_argument("--tle-warn-days", type=float, default=3.0,
+                   help="warn when the latest element set is older than this at the date (default 3)")
+    p.add_argument("--space-weather-warn-days", type=float, default=7.0,
+                   help="warn when observed space weather ends more than this before the date (default 7)")
+    p.add_argument("--space-weather-file", default=None, help="observed space-weather file (default: newest packaged "
+                   "or downloaded)")
+    p.add_argument("--out", default=None, metavar="OUTDIR",
+                   help="write forecast.json, forecast.md and the deorbit-date figure to OUTDIR")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     add_runtime_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     import json
+    import sys
     from pathlib import Path
 
-    from flows.commands.backtest import embedded_sample_dir
     from flows.runtime import configure_prefect_env, refresh_stages, run_flow
 
     configure_prefect_env()
-    from flows.forecast import forecast, forecast_flow
+    from flows.commands.backtest import embedded_sample_dir
+    from flows.forecast import default_at, forecast, forecast_flow
+    from tasks.progress import announce, progress_enabled
 
     if args.cb_source == "discos" and not args.discos:
         raise ValueError("--cb-source discos needs --discos FILE (a DISCOS object table)")
-    histories = args.histories or (None if args.watch_list else str(embedded_sample_dir()))
-    params = dict(histories=histories, watch_list=args.watch_list, at=args.at, cases=args.cases,
+    progress_enabled(not args.quiet and not args.json)
+    at = args.at or default_at()
+    histories = args.histories or (None if (args.watch_list or args.norad_ids) else str(embedded_sample_dir()))
+    announce(f"forecast at {at}" + (f"; outputs in {args.out}" if args.out else ""))
+    params = dict(histories=histories, watch_list=args.watch_list, at=at, cases=args.cases,
                   dispersion=args.dispersion, lookback_days=args.lookback_days or None, out=args.out,
-                  artefacts=args.artefacts, refresh=refresh_stages(args), cb_source=args.cb_source,
-                  discos=str(Path(args.discos).resolve()) if args.discos else None,
+                  artefacts=args.artefacts, refresh=refresh_stages(args), tle_warn_days=args.tle_warn_days,
+                  space_weather_warn_days=args.space_weather_warn_days, space_weather_file=args.space_weather_file,
+                  cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
                   norad_ids=[int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None)
     s = run_flow(forecast_flow, params, impl=forecast, no_prefect=args.no_prefect, runner=args.runner,
                  dask_address=args.dask_address, n_workers=args.workers)
     if args.json:
         print(json.dumps(s, indent=2, default=str))
-        return 0
-    print(f"forecast at {s['at']}: {len(s['forecasts'])} object(s)")
-    print(f"{'NORAD':>7} {'nominal':>11} {'p05':>11} {'p50':>11} {'p95':>11} {'P(<1y)':>7} {'C_B m2/kg':>10}")
+        return 0 if s["forecasts"] else 1
+    for n in s.get("notes", []):
+        print(f"note: {n}")
+    if not s["forecasts"]:
+        print(s["message"], file=sys.stderr)
+        return 1
+    inp = s["forecasts"][0]["inputs"]
+    print(f"forecast at {s['at']}: {len(s['forecasts'])} of {s['n_objects']} object(s); space weather observed to "
+          f"{inp['space_weather_last_observed']} ({inp['space_weather_age_days']:.0f} d before), then MSFC "
+          f"{inp['msfc_issue']} (published {inp['msfc_issue_published']}); C_B from {inp['cb_window']}")
+    print(f"{'NORAD':>7} {'TLE age d':>9} {'p05':>11} {'p50':>11} {'p95':>11} {'P(<1y)':>7} {'P(<5y)':>7} "
+          f"{'P(<25y)':>7} {'C_B m2/kg':>16}")
     for f in s["forecasts"]:
         q = f["deorbit_quantiles"]
-        print(f"{f['norad_id']:>7} {str(f['nominal_deorbit']):>11} {str(q['p05']):>11} {str(q['p50']):>11} "
-              f"{str(q['p95']):>11} {f['p_deorbit_within_1y']:>7.2f} {f['cb_m2_per_kg']:>10.4f}")
+        print(f"{f['norad_id']:>7} {f['inputs']['element_set_age_days']:>9.1f} {str(q['p05']):>11} "
+              f"{str(q['p50']):>11} {str(q['p95']):>11} {f['p_deorbit_within_1y']:>7.2f} "
+              f"{f['p_deorbit_within_5y']:>7.2f} {f['p_deorbit_within_25y']:>7.2f} "
+              f"{f['cb_m2_per_kg']:>8.4f}" + (f"±{f['cb_sigma_m2_per_kg']:<7.4f}" if f["cb_sigma_m2_per_kg"] is not None
+                                               else f" ({f['cb_source']})"))
+    warned = {w for f in s["forecasts"] for w in f["warnings"] if "space weather" in w or "MSFC" in w}
+    for w in sorted(warned):
+        print(f"warning: {w}")
+    for f in s["forecasts"]:
+        for w in f["warnings"]:
+            if w not in warned:
+                print(f"warning: {f['norad_id']}: {w}")
     for e in s.get("excluded", []):
         print(f"  not forecast: {e['item']}: {e['reason']}")
+    if s.get("report"):
+        print(f"report: {s['report']['markdown']}")
     return 0

@@ -1,32 +1,54 @@
 """Operational use: the deorbit-date distribution of an object flying at a given date.
 
-latest element set at or before ``at`` -> C_B from the element sets in the lookback window
-ending at ``at`` (causal; all data when ``lookback_days`` is None) -> the MSFC forecast issue
-published by ``at`` joined to the observations up to ``at`` -> ``n`` dispersed cases (drag
-scale and flux multiple, as the predictive backtest) -> the distribution of the epoch the
-mean SMA altitude falls below 300 km.
+latest element set at or before ``at`` -> C_B from the element sets up to ``at`` (all data
+by default, or the ``lookback_days`` window ending at the latest element set; only pairs the
+observed space weather covers: pairs after its last observed day are counted and skipped) ->
+space weather: observed to its last observed day, then the MSFC forecast issue published by
+the element-set epoch joined to those observations (the gap between the last observed day
+and the element set is stated, and beyond the issue the phase-continued climatology) ->
+``n`` dispersed cases (drag scale and flux multiple, as the predictive backtest) -> the
+distribution of the epoch the mean SMA altitude falls below 300 km.
+
+Data ages are measured against ``at`` and reported with every forecast (element set, last
+observed space-weather day, MSFC issue publication); ages above the thresholds of
+:class:`AgeThresholds` become warnings. An element set older than ``max_tle_age_days`` means
+the object is not (known to be) flying at ``at``: it is not forecast, with that reason.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from leonid_core.backtest.cb_source import catalog_cb_estimate
+from leonid_core.backtest.dispersion import sample_cases
 from leonid_core.backtest.predict import mean_elements_from_row
 from leonid_core.drag.estimation import instantaneous_cb
 from leonid_core.drag.filtering import estimate_cb
-from leonid_core.backtest.dispersion import sample_cases
 from leonid_core.dynamics.propagator import STATUS_DEORBITED, propagate
-from leonid_core.timeutil import mjd_to_iso
+from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso
 
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+#: horizons of the deorbit probabilities [years after ``at``]
+HORIZONS_YEARS = (1, 5, 25)
+DAYS_PER_YEAR = 365.25
 
 
 class ForecastNotPossible(ValueError):
     """The object cannot be forecast at that date (reason in the message)."""
+
+
+@dataclass(frozen=True)
+class AgeThresholds:
+    """Data ages [days before ``at``] above which a forecast carries a warning
+    (``max_tle_age_days``: above it the object is not forecast at all)."""
+
+    tle_warn_days: float = 3.0
+    space_weather_warn_days: float = 7.0
+    msfc_issue_warn_days: float = 62.0
+    max_tle_age_days: float = 30.0
 
 
 @dataclass
@@ -42,62 +64,136 @@ class LifetimeForecast:
     space_weather: str
     max_days: float
     cb_source: str = "tle"
+    inputs: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
     def summary(self) -> dict:
         d = self.deorbit_mjd
         fin = np.isfinite(d)
-        q = {f"p{int(100 * p):02d}": (mjd_to_iso(float(np.quantile(np.where(fin, d, np.inf), p)))[:10]
-                                      if np.quantile(np.where(fin, d, np.inf), p) < np.inf else None)
-             for p in QUANTILES}
-        life = (d - self.epoch_mjd) / 365.25
-        return {
+        with np.errstate(invalid="ignore"):  # between two cases beyond the horizon: inf - inf -> None
+            qv = np.quantile(np.where(fin, d, np.inf), QUANTILES)
+        q = {f"p{int(round(100 * p)):02d}": (mjd_to_iso(float(v))[:10] if np.isfinite(v) else None)
+             for p, v in zip(QUANTILES, qv)}
+        life = (d - self.at_mjd) / DAYS_PER_YEAR  # years after the forecast date
+        out = {
             "norad_id": self.norad_id, "at": mjd_to_iso(self.at_mjd), "element_set_epoch": mjd_to_iso(self.epoch_mjd),
             "cb_m2_per_kg": self.cb_m2_per_kg, "cb_source": self.cb_source,
             "cb_sigma_m2_per_kg": self.cb_sigma_m2_per_kg if np.isfinite(self.cb_sigma_m2_per_kg) else None,
             "n_cases": int(d.size), "nominal_deorbit": mjd_to_iso(d[0])[:10] if fin[0] else None,
             "deorbit_quantiles": q,
+            "deorbit_quantiles_mjd": {k: (float(v) if np.isfinite(v) else None) for k, v in zip(q, qv)},
             "median_lifetime_years": float(np.median(np.where(fin, life, np.inf))),
-            "p_deorbit_within_1y": float(np.mean(fin & (life <= 1.0))),
-            "p_deorbit_within_5y": float(np.mean(fin & (life <= 5.0))),
-            "n_beyond_max_days": int((~fin).sum()), "max_days": self.max_days,
-            "space_weather": self.space_weather,
         }
+        for h in HORIZONS_YEARS:
+            out[f"p_deorbit_within_{h}y"] = float(np.mean(fin & (life <= h)))
+        out |= {"n_beyond_max_days": int((~fin).sum()), "max_days": self.max_days,
+                "space_weather": self.space_weather, "inputs": self.inputs, "warnings": list(self.warnings)}
+        return out
+
+
+def last_observed_mjd(history, at_mjd: float) -> float:
+    """End (UTC MJD) of the last day flagged observed in a space-weather history that ends by
+    ``at_mjd`` (what was known at that date)."""
+    ends = datetime64_to_mjd(np.asarray(history.dates, dtype="datetime64[D]") + 1)
+    obs = np.asarray(history.observed, bool) & np.isfinite(np.asarray(history.f107_obs, float)) & (ends <= at_mjd)
+    if not obs.any():
+        raise ForecastNotPossible(f"{history.source}: no observed day before {mjd_to_iso(at_mjd)[:10]}")
+    return float(ends[np.nonzero(obs)[0][-1]])
+
+
+def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: float,
+                         lookback_days: float | None = None):
+    """Filtered C_B from the element sets ``t`` (sorted, up to the date) that the observed space
+    weather covers (epoch <= ``t_obs_mjd``) -> (estimate, end of its window [MJD], number skipped)."""
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+
+    t_cb = t[t["epoch_mjd"] <= t_obs_mjd]
+    n_skipped = int(len(t) - len(t_cb))
+    if len(t_cb) < 3:
+        raise ForecastNotPossible(f"object {norad_id}: fewer than 3 element sets up to the last observed "
+                                  f"space-weather day {mjd_to_iso(t_obs_mjd)[:10]} for C_B")
+    inst = instantaneous_cb(t_cb["line1"], t_cb["line2"], HistoricalSpaceWeather(history),
+                            epoch_mjd=t_cb["epoch_mjd"].to_numpy(float), object_id=str(norad_id))
+    cb_end = float(t_cb["epoch_mjd"].iloc[-1])
+    cb = estimate_cb(inst, at_mjd=cb_end, lookback_days=lookback_days)
+    if not cb.converged:
+        raise ForecastNotPossible(f"object {norad_id}: C_B did not converge: {cb.reason}")
+    return cb, cb_end, n_skipped
 
 
 def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, *, archive=None,
-                    n_dispersed: int = 100, dispersion: float = 0.10, lookback_days: float | None = 30.0,
-                    max_days: float = 25 * 365.25, catalog_cb_m2_per_kg: float | None = None,
+                    n_dispersed: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
+                    max_days: float = 26 * DAYS_PER_YEAR, ages: AgeThresholds = AgeThresholds(),
+                    source_file: str | None = None, catalog_cb_m2_per_kg: float | None = None,
                     cb_source: str = "tle") -> LifetimeForecast:
     """See the module docstring. Raises :class:`ForecastNotPossible` with the reason.
 
     ``catalog_cb_m2_per_kg`` (with ``cb_source``, e.g. ``discos``): propagate with this catalog
     C_B instead of the estimate from the element sets (sigma unknown)."""
-    from leonid_core.spaceweather.solar_forecast import contemporary_forecast
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+    from leonid_core.io.msfc_files import default_archive
+    from leonid_core.spaceweather.msfc import select_issue
+    from leonid_core.spaceweather.solar_forecast import ForecastSpaceWeather
 
+    day = mjd_to_iso(at_mjd)[:10]
     t = table[table["epoch_mjd"] <= at_mjd].sort_values("epoch_mjd")
     if len(t) < 3:
-        raise ForecastNotPossible(f"object {norad_id}: fewer than 3 element sets before {mjd_to_iso(at_mjd)[:10]}")
-    if at_mjd - float(t["epoch_mjd"].iloc[-1]) > 30:
-        raise ForecastNotPossible(f"object {norad_id}: latest element set is more than 30 days before the date")
+        raise ForecastNotPossible(f"object {norad_id}: fewer than 3 element sets before {day} ({len(t)})")
     row = t.iloc[-1]
-    if float(row["sma_alt_km"]) < 300.0:
-        raise ForecastNotPossible(f"object {norad_id}: already below 300 km mean SMA altitude")
-    if catalog_cb_m2_per_kg is not None:
-        cb = catalog_cb_estimate(catalog_cb_m2_per_kg, float(row["epoch_mjd"]), str(norad_id), cb_source)
-    else:
-        sw_obs = HistoricalSpaceWeather(history)
-        inst = instantaneous_cb(t["line1"], t["line2"], sw_obs, epoch_mjd=t["epoch_mjd"].to_numpy(float),
-                                object_id=str(norad_id))
-        cb = estimate_cb(inst, at_mjd=float(row["epoch_mjd"]), lookback_days=lookback_days)
-        if not cb.converged:
-            raise ForecastNotPossible(f"object {norad_id}: C_B did not converge: {cb.reason}")
-    cases = sample_cases(norad_id, "predictive", n_dispersed, dispersion)
     start = float(row["epoch_mjd"])
-    sw = contemporary_forecast(start, flux_k=cases.flux_k, archive=archive, history=history)
+    tle_age = at_mjd - start
+    if tle_age > ages.max_tle_age_days:
+        raise ForecastNotPossible(f"object {norad_id}: latest element set before {day} is from "
+                                  f"{mjd_to_iso(start)[:10]}, {tle_age:.0f} days old (max {ages.max_tle_age_days:g}): "
+                                  "not known to be flying")
+    if float(row["sma_alt_km"]) < 300.0:
+        raise ForecastNotPossible(f"object {norad_id}: already below 300 km mean SMA altitude "
+                                  f"({float(row['sma_alt_km']):.1f} km at {mjd_to_iso(start)[:16]})")
+    warnings = []
+    if tle_age > ages.tle_warn_days:
+        warnings.append(f"element set {tle_age:.1f} days old (threshold {ages.tle_warn_days:g})")
+
+    # space weather: observed to its last observed day, the forecast beyond
+    t_obs = last_observed_mjd(history, at_mjd)
+    sw_gap = start - t_obs
+    sw_age = at_mjd - t_obs
+    if sw_age > ages.space_weather_warn_days:
+        warnings.append(f"observed space weather ends {mjd_to_iso(t_obs)[:10]}, {sw_age:.0f} days before {day} "
+                        f"(threshold {ages.space_weather_warn_days:g}): the forecast fills the gap")
+    archive = default_archive() if archive is None else archive
+    try:
+        issue = select_issue(archive, start)
+    except ValueError as exc:
+        raise ForecastNotPossible(f"object {norad_id}: {exc}") from None
+    issue_age = at_mjd - issue.published_mjd()
+    if issue_age > ages.msfc_issue_warn_days:
+        warnings.append(f"MSFC issue {issue.name} published {issue_age:.0f} days before {day} "
+                        f"(threshold {ages.msfc_issue_warn_days:g})")
+
+    if catalog_cb_m2_per_kg is not None:
+        cb = catalog_cb_estimate(catalog_cb_m2_per_kg, start, str(norad_id), cb_source)
+        cb_end, n_skipped = start, 0
+    else:
+        cb, cb_end, n_skipped = cb_from_element_sets(norad_id, t, history, t_obs, lookback_days)
+    if n_skipped:
+        warnings.append(f"{n_skipped} element set(s) after the last observed space-weather day not used for C_B")
+
+    cases = sample_cases(norad_id, "predictive", n_dispersed, dispersion)
+    sw = ForecastSpaceWeather(history, issue, start, cases.flux_k, max_obs_gap_days=np.inf,
+                              max_issue_age_days=None)
     res = propagate(mean_elements_from_row(row), start, cb.cb_m2_per_kg, sw, scale=cases.scale,
                     case=np.arange(cases.n_cases), max_days=max_days)
     d = np.where(res.status == STATUS_DEORBITED, res.deorbit_mjd, np.nan)
+    inputs = {
+        "element_sets_file": source_file, "element_set_epoch": mjd_to_iso(start), "element_set_age_days": tle_age,
+        "n_element_sets_to_date": int(len(t)),
+        "cb_window": (f"catalog ({cb_source})" if catalog_cb_m2_per_kg is not None
+                      else "all data" if lookback_days is None else f"{lookback_days:g} days"),
+        "cb_window_end": mjd_to_iso(cb_end), "cb_element_sets_skipped_after_observed_sw": n_skipped,
+        "space_weather_file": str(history.source).split(" ")[0], "space_weather_last_observed": mjd_to_iso(t_obs)[:10],
+        "space_weather_age_days": sw_age, "forecast_gap_days": max(sw_gap, 0.0),
+        "msfc_issue": issue.name, "msfc_issue_published": mjd_to_iso(issue.published_mjd())[:10],
+        "msfc_issue_age_days": issue_age, "dispersion": float(dispersion),
+    }
     return LifetimeForecast(int(norad_id), float(at_mjd), start, float(cb.cb_m2_per_kg),
                             float(cb.cb_sigma_m2_per_kg), d, cases.scale, cases.flux_k, sw.description,
-                            float(max_days), "tle" if catalog_cb_m2_per_kg is None else cb_source)
+                            float(max_days), "tle" if catalog_cb_m2_per_kg is None else cb_source, inputs, warnings)

@@ -1,0 +1,86 @@
+"""Latest element sets of flying objects: CelesTrak GP (and Space-Track gp_history when
+credentials are configured) appended to a cached histories folder (``index.csv`` +
+``histories/<norad_id>.tle``) that grows with every online run.
+
+Offline (a network or HTTP failure) the cached folder is used as it is, with one note saying
+so; with nothing cached for the objects a :class:`LatestElementsUnavailable` (a ValueError:
+one clear line on the command line) names the failure.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import logging
+from pathlib import Path
+
+import pandas as pd
+
+log = logging.getLogger("leonid")
+
+
+class LatestElementsUnavailable(ValueError):
+    """No element sets can be had for the objects (offline and nothing cached)."""
+
+
+def _append(root: Path, table: pd.DataFrame) -> set[int]:
+    from leonid_core.io.atomic import atomic_write_text
+
+    done = set()
+    for nid, g in table.groupby("norad_id"):
+        path = root / "histories" / f"{int(nid)}.tle"
+        old = path.read_text() if path.exists() else ""
+        new = "".join(f"{r.object_name or nid}\n{r.line1}\n{r.line2}\n" for r in g.itertuples() if r.line1 not in old)
+        if new:
+            atomic_write_text(path, old + new)
+        done.add(int(nid))
+    return done
+
+
+def fetch_latest_element_sets(norad_ids, root: Path, *, history_days: float = 60.0,
+                              notes: list[str] | None = None) -> Path:
+    """Update ``root`` with the objects' latest element sets; returns ``root``.
+
+    CelesTrak: the current GP set of each object. Space-Track (only with credentials in the
+    environment, :func:`leonid_core.io.spacetrack.credentials_from_env`): the ``gp_history`` of
+    the last ``history_days``, so C_B has pairs on the first run. ``notes`` collects what
+    happened (offline, objects without data, Space-Track not configured)."""
+    from leonid_core.io.celestrak import CelesTrakError, fetch_gp_many
+
+    notes = notes if notes is not None else []
+    ids = sorted({int(i) for i in norad_ids})
+    (root / "histories").mkdir(parents=True, exist_ok=True)
+    got: set[int] = set()
+    try:
+        table, report = fetch_gp_many(ids, fmt="tle")
+        got |= _append(root, table)
+        for p in report.object_problems:
+            notes.append(f"CelesTrak: {p}")
+    except CelesTrakError as exc:
+        notes.append(f"offline: CelesTrak unreachable ({exc}); using the cached element sets in {root}")
+    try:
+        from leonid_core.io.spacetrack import SpaceTrackCredentialsError, SpaceTrackSource, credentials_from_env
+
+        credentials_from_env()
+    except SpaceTrackCredentialsError:
+        notes.append("Space-Track not used (credentials not configured)")
+    else:
+        end = dt.datetime.now(dt.timezone.utc).replace(tzinfo=None)
+        try:
+            with SpaceTrackSource() as st:
+                table, _ = st.gp_history(ids, epoch_range=(end - dt.timedelta(days=history_days), end), fmt="json")
+            got |= _append(root, table)
+        except Exception as exc:  # noqa: BLE001 - network/auth failures of the client: reported, cache used
+            notes.append(f"Space-Track unreachable ({type(exc).__name__}: {exc}); using the cached element sets")
+    have = [i for i in ids if (root / "histories" / f"{i}.tle").exists()]
+    if not have:
+        raise LatestElementsUnavailable(
+            "no element sets for the requested objects: " + (notes[0] if notes else "nothing fetched")
+            + "; give --histories DIR with local element-set histories")
+    pd.DataFrame([{"norad_id": i, "decay_date": None, "format": "3le", "source": f"latest element sets {dt.date.today()}"}
+                  for i in have]).to_csv(root / "index.csv", index=False)
+    missing = sorted(set(ids) - set(have))
+    if missing:
+        notes.append(f"{len(missing)} object(s) without any element set: {missing[:10]}{' ...' if len(missing) > 10 else ''}")
+    for n in notes:
+        log.warning("latest element sets: %s", n)
+    return root

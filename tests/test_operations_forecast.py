@@ -1,0 +1,99 @@
+"""``leonid forecast`` for flying objects: the date, data ages, probabilities, the report, and
+clear one-line outcomes when nothing can be forecast or the network is away."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from flows.cli import main
+
+SAMPLE = Path(__file__).resolve().parents[1] / "leonid_core" / "data" / "sample_histories"
+
+
+def _without_stale_handler_errors(text: str) -> str:
+    """Drop logging's "--- Logging error ---" blocks: a console handler another test created
+    still points at that test's (closed) captured stream -- a test artefact, not output."""
+    import re
+
+    return re.sub(r"--- Logging error ---.*?^Arguments: .*?$", "", text, flags=re.S | re.M)
+
+
+@pytest.fixture
+def offline(monkeypatch, tmp_path):
+    """No network: every CelesTrak download fails as urllib would; an empty cache."""
+    from leonid_core.io import celestrak
+
+    def refuse(url, timeout_s=60.0):
+        raise celestrak.CelesTrakError(f"{url}: download failed (<urlopen error [Errno -3] name resolution>)")
+
+    monkeypatch.setattr(celestrak, "http_get", refuse)
+    monkeypatch.setenv("LEONID_CACHE", str(tmp_path / "cache"))
+    for v in ("SPACETRACK_USERNAME", "SPACETRACK_PASSWORD", "SPACE_TRACK_USERNAME", "SPACE_TRACK_PASSWORD"):
+        monkeypatch.delenv(v, raising=False)
+    return tmp_path / "cache"
+
+
+def test_forecast_at_a_date_reports_ages_probabilities_and_writes_the_report(capsys, tmp_path):
+    out = tmp_path / "fc"
+    rc = main(["forecast", "--histories", str(SAMPLE), "--norad-ids", "41459", "--at", "2024-01-01",
+               "--cases", "6", "--out", str(out), "--no-prefect", "--json"])
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["at"].startswith("2024-01-01") and len(s["forecasts"]) == 1
+    f = s["forecasts"][0]
+    q = f["deorbit_quantiles_mjd"]
+    assert q["p05"] <= q["p25"] <= q["p50"] <= q["p75"] <= q["p95"]
+    assert 0 <= f["p_deorbit_within_1y"] <= f["p_deorbit_within_5y"] <= f["p_deorbit_within_25y"] <= 1
+    assert f["cb_m2_per_kg"] > 0 and f["cb_sigma_m2_per_kg"] > 0
+    inp = f["inputs"]
+    # only what was known at the date: the observations cut there, the issue published by then
+    assert inp["space_weather_last_observed"] <= "2024-01-01" and inp["space_weather_age_days"] >= 0
+    assert inp["msfc_issue_published"] <= "2024-01-01" and inp["msfc_issue"].startswith("nov2023")
+    assert inp["element_sets_file"].endswith("41459.tle") and inp["cb_window"] == "all data"
+    assert 0 < inp["element_set_age_days"] < 30
+    assert any("element set" in w and "days old" in w for w in f["warnings"])  # 4.4 d > 3 d threshold
+    md = (out / "forecast.md").read_text()
+    assert "# Deorbit forecast at 2024-01-01" in md and "forecast_deorbit_dates.png" in md and "41459" in md
+    assert (out / "forecast_deorbit_dates.png").stat().st_size > 10_000
+    assert json.loads((out / "forecast.json").read_text())["forecasts"][0]["norad_id"] == 41459
+
+
+def test_forecast_of_objects_no_longer_flying_is_one_clear_message(capsys):
+    rc = main(["forecast", "--at", "2026-12-01", "--no-prefect"])  # the embedded sample: decayed in 2024
+    assert rc == 1
+    err = _without_stale_handler_errors(capsys.readouterr().err)
+    assert "no object forecast at 2026-12-01 out of 6 in the embedded sample" in err
+    assert "not flying then" in err and "Traceback" not in err
+
+
+def test_offline_without_cached_element_sets_is_one_line(capsys, offline):
+    rc = main(["forecast", "--norad-ids", "41459,25544", "--no-prefect"])
+    assert rc == 1
+    err = _without_stale_handler_errors(capsys.readouterr().err).strip().splitlines()
+    msg = [ln for ln in err if ln.startswith("leonid forecast: error:")]
+    assert len(msg) == 1 and "offline: CelesTrak unreachable" in msg[0] and "--histories" in msg[0]
+    assert not any("Traceback" in ln for ln in err)
+
+
+def test_offline_uses_the_cached_element_sets_and_says_so(capsys, offline):
+    hist = offline / "watch_histories" / "histories"
+    hist.mkdir(parents=True)
+    shutil.copy(SAMPLE / "histories" / "41459.tle", hist / "41459.tle")
+    rc = main(["forecast", "--norad-ids", "41459", "--at", "2024-01-01", "--cases", "4", "--no-prefect"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "note: offline: CelesTrak unreachable" in out and "cached element sets" in out
+    assert "forecast at 2024-01-01T00:00:00Z: 1 of 1 object(s)" in out
+
+
+def test_progress_goes_to_stderr_after_the_date_and_quiet_silences_it(capsys, tmp_path):
+    main(["forecast", "--at", "2026-12-01", "--no-prefect", "--out", str(tmp_path)])
+    err = _without_stale_handler_errors(capsys.readouterr().err)
+    assert err.startswith(f"forecast at 2026-12-01; outputs in {tmp_path}")
+    assert "no object forecast" in (tmp_path / "forecast.md").read_text()
+    assert "ingest" in err and "6/6 objects" in err and "ETA" in err
+    main(["forecast", "--at", "2026-12-01", "--no-prefect", "--quiet"])
+    err = _without_stale_handler_errors(capsys.readouterr().err)
+    assert "6/6" not in err and "no object forecast" in err
