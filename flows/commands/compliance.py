@@ -78,7 +78,7 @@ def run(args) -> int:
         assumptions.append("orbit: the given mean perigee/apogee altitudes (above 6378.137 km) and inclination "
                            "at the end of mission")
     if args.discos:
-        from leonid_core.catalog.satcat import load_discos_cb
+        from leonid_core.catalog.discos import load_discos_cb
 
         if args.norad_id is None:
             raise ValueError("--discos needs --norad-id")
