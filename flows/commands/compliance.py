@@ -89,10 +89,10 @@ def run(args) -> int:
         assumptions.append(f"C_B {cb:.5f} m^2/kg from DISCOS mass and mean cross-section with Cd 2.2 ({args.discos})")
     elif args.cb is None and args.area_m2 is None and table is not None:
         from leonid_core.operations.lifetime_forecast import cb_from_element_sets, last_observed_mjd
-        from leonid_core.spaceweather.history import load_default_history
+        from leonid_core.io.spaceweather_files import latest_history
 
-        est, cb_end, skipped = cb_from_element_sets(args.norad_id, table, load_default_history(),
-                                                    last_observed_mjd(load_default_history(), eom))
+        history = latest_history()
+        est, cb_end, skipped = cb_from_element_sets(args.norad_id, table, history, last_observed_mjd(history, eom))
         cb = float(est.cb_m2_per_kg)
         assumptions.append(f"C_B {cb:.5f} ± {est.cb_sigma_m2_per_kg:.5f} m^2/kg filtered from all its element sets "
                            f"to {mjd_to_iso(cb_end)[:10]} (observed space weather; {skipped} later set(s) skipped)")

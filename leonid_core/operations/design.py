@@ -48,9 +48,9 @@ def default_forecast(start_mjd: float, flux_k, history=None, archive=None):
     from leonid_core.spaceweather.solar_forecast import ForecastSpaceWeather
 
     if history is None:
-        from leonid_core.spaceweather.history import load_default_history
+        from leonid_core.io.spaceweather_files import latest_history
 
-        history = load_default_history()
+        history = latest_history()
     archive = default_archive() if archive is None else archive
     issue = select_issue(archive, start_mjd)
     return ForecastSpaceWeather(history, issue, float(start_mjd), flux_k, max_obs_gap_days=np.inf,
