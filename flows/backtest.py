@@ -16,6 +16,7 @@ from prefect import flow
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest.cb_source import CB_SOURCES, check_cb_source
+from leonid_core.spaceweather.forecast_methods import resolve_method
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from tasks import report_tasks as rep
@@ -30,8 +31,11 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
              lead_days: float = 365.0, n_boot: int = 100, norad_ids=None, artefacts: str | None = None,
              figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
              discos: str | None = None, compare_cb_sources: bool = False,
-             refresh: list[str] | None = None) -> dict:
+             refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
     """Run the backtest on ``executor`` (see module docstring); returns the summary dict.
+
+    ``solar_forecast``: the predictive scenario's solar-cycle forecast method (msfc, anchored,
+    default = anchored; :mod:`leonid_core.spaceweather.forecast_methods`).
 
     ``cb_source``: ``tle`` (C_B estimated from the element sets) or ``discos`` (2.2 xSectAvg /
     mass from the DISCOS table ``discos``; objects without mass/area excluded with the reason).
@@ -66,7 +70,8 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
             runs[name] = []
             for d in dispersions:
                 pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n,
-                                            lookback_days, sw_params, catalog_cb=catalog, cb_source=src)
+                                            lookback_days, sw_params, catalog_cb=catalog, cb_source=src,
+                                            solar_forecast=solar_forecast)
                 sk = stages.score_stage(executor, store, counter, pk, scenario, float(d), n_boot, cb_source=src)
                 runs[name].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk, "cases": n,
                                    "cb_source": src})
@@ -87,7 +92,8 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
         rep.example_propagation_figure(store, cb_keys[nid], scenario, best["dispersion"],
                                        best["cases"], sw_params["space_weather_file"],
                                        out_dir / "example_propagation.png", lookback_days,
-                                       catalog_cb=catalog.get(nid) if best["cb_source"] != "tle" else None)
+                                       catalog_cb=catalog.get(nid) if best["cb_source"] != "tle" else None,
+                                       solar_forecast=solar_forecast)
 
     study = []
     for lb in lookback_study or []:
@@ -143,6 +149,7 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
         "discos": discos_summary,
         "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
         "test_set": test_set,
+        "solar_forecast": resolve_method(solar_forecast),
         "lookback_study": [{k: v for k, v in r.items() if k != "sweep"} for r in study],
         "lead_days": float(lead_days),
         "space_weather": sw_params,
@@ -192,8 +199,8 @@ def backtest_flow(histories: str | None = None, out: str | None = None, scenario
                   n_boot: int = 100, norad_ids: list[int] | None = None, artefacts: str | None = None,
                   figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
                   discos: str | None = None, compare_cb_sources: bool = False,
-                  refresh: list[str] | None = None) -> dict:
+                  refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
     """Backtest flow (Prefect): see :func:`backtest`."""
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,
                     lookback_days, lead_days, n_boot, norad_ids, artefacts, figures, lookback_study,
-                    cb_source, discos, compare_cb_sources, refresh)
+                    cb_source, discos, compare_cb_sources, refresh, solar_forecast)

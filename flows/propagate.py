@@ -12,12 +12,13 @@ from leonid_core.store.steps import RunCounter
 def propagate(executor, histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
               lookback_days: float = 30.0, lead_days: float = 365.0, artefacts: str | None = None,
               norad_ids: list[int] | None = None,
-              refresh: list[str] | None = None) -> dict:
+              refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
     store = stages.open_store(artefacts, refresh)
     counter = RunCounter(["ingest", "cb", "propagate"])
     ingested = stages.ingest_stage(executor, store, counter, histories, norad_ids)
     cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days)
-    keys = stages.propagate_stage(executor, store, counter, cb_keys, scenario, dispersion, cases, lookback_days)
+    keys = stages.propagate_stage(executor, store, counter, cb_keys, scenario, dispersion, cases, lookback_days,
+                                  solar_forecast=solar_forecast)
     return {**counter.summary(), "keys": {str(k): v for k, v in keys.items()}}
 
 
@@ -25,6 +26,6 @@ def propagate(executor, histories: str | None = None, scenario: str = "historica
 def propagate_flow(histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
                    lookback_days: float = 30.0, lead_days: float = 365.0, artefacts: str | None = None,
                    norad_ids: list[int] | None = None,
-                   refresh: list[str] | None = None) -> dict:
+                   refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
     return propagate(PrefectExecutor(), histories, scenario, dispersion, cases, lookback_days, lead_days,
-                     artefacts, norad_ids, refresh)
+                     artefacts, norad_ids, refresh, solar_forecast)

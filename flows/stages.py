@@ -125,8 +125,10 @@ def cb_stage(executor, store, counter, ingested: dict[int, dict], lead_days: flo
 
 def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario: str, dispersion: float,
                     cases: int, lookback_days: float = 30.0, sw_params: dict | None = None,
-                    catalog_cb: dict[int, float] | None = None, cb_source: str = "tle") -> dict[int, str]:
-    """One propagate artefact per object -> {norad_id: propagate key}.
+                    catalog_cb: dict[int, float] | None = None, cb_source: str = "tle",
+                    solar_forecast: str = "default") -> dict[int, str]:
+    """One propagate artefact per object -> {norad_id: propagate key}. The predictive scenario's
+    key carries the resolved solar-cycle forecast method (``default`` -> its name).
 
     ``cb_source`` other than ``tle`` (e.g. ``discos``): only the objects of ``catalog_cb``
     ({norad_id: C_B [m^2/kg]}), each with its catalog C_B in its key (the caller reports the
@@ -135,6 +137,10 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
     sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params())
     params = {"scenario": scenario, "dispersion": float(dispersion), "cases": int(cases),
               "lookback_days": float(lookback_days), **sw_key}
+    if scenario == "predictive":
+        from leonid_core.spaceweather.forecast_methods import resolve_method
+
+        params["solar_forecast"] = resolve_method(solar_forecast)
     if cb_source == "tle":
         objects = [(nid, k, params, "") for nid, k in sorted(cb_keys.items())]
     else:

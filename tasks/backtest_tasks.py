@@ -141,7 +141,8 @@ def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict
     out = predict_object(setup, params["scenario"], float(params["dispersion"]), int(params["cases"]),
                          _history(params["space_weather_file"]),
                          archive=default_archive() if params["scenario"] == "predictive" else None,
-                         lookback_days=float(params["lookback_days"]), cb=cb)
+                         lookback_days=float(params["lookback_days"]), cb=cb,
+                         solar_forecast=params.get("solar_forecast", "msfc"))  # only predictive keys carry it
     return {"predictions": out.predictions.assign(cb_source=cb_source),
             "cb": {**out.cb.to_dict(), "cb_source": cb_source, "space_weather": out.space_weather}}
 

@@ -376,10 +376,10 @@ def _monthly(dates):
 def test_cli_solar_forecast_json(capsys, may2010):
     from flows.cli import main
 
-    rc = main(["solar-forecast", "--at", "2010-06-15", "--json", "--archive-dir", str(DATA)])
+    rc = main(["solar-forecast", "--at", "2010-06-15", "--json", "--archive-dir", str(DATA), "--method", "msfc"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["issue_month"] == "2010-05" and out["issue_file"] == "may2010f10.txt"
+    assert out["issue_month"] == "2010-05" and out["issue_file"] == "may2010f10.txt" and out["method"] == "msfc"
     assert [r["month"] for r in out["next_months"]] == [str(np.datetime64("2010-07") + i) for i in range(12)]
     i0 = int((np.datetime64("2010-07") - may2010.months[0]).astype(int))
     assert [r["f107_p50_sfu"] for r in out["next_months"]] == list(may2010.f107_p50[i0 : i0 + 12])

@@ -50,6 +50,9 @@ def register(sub) -> None:
     p.add_argument("--compare-cb-sources", action="store_true",
                    help="run both C_B sources on the same set-ups and write the comparison report "
                         "(cb_comparison.json/.parquet, <scenario>_cb_comparison.png, Table 2 rows); needs --discos")
+    p.add_argument("--solar-forecast", default="default", choices=("msfc", "anchored", "default"),
+                   help="solar-cycle forecast of the predictive scenario: msfc (NASA MSFC issue as published, the "
+                        "whitepaper's), anchored (MSFC anchored to the observed recent level), default (= anchored)")
     p.add_argument("--norad-ids", default=None, help="comma list: only these objects")
     p.add_argument("--n-boot", type=int, default=100, help="bootstrap resamples per object (default 100)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -102,7 +105,7 @@ def run(args) -> int:
         raise ValueError(f"--discos: {args.discos} is not a file")
     common = dict(histories=str(histories), out=args.out, cases=args.cases,
                   cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
-                  compare_cb_sources=bool(args.compare_cb_sources),
+                  compare_cb_sources=bool(args.compare_cb_sources), solar_forecast=args.solar_forecast,
                   predictive_cases=args.predictive_cases, lookback_days=args.lookback_days,
                   n_boot=args.n_boot, norad_ids=ids, artefacts=args.artefacts, refresh=refresh_stages(args),
                   figures=not args.no_figures,

@@ -1,10 +1,12 @@
-"""``leonid solar-forecast``: the MSFC issue a backtest at a date would use, and its next 12 months.
+"""``leonid solar-forecast``: the solar-cycle forecast a backtest at a date would use, and its next months.
 
 Examples::
 
-    leonid solar-forecast --at 2010-06-15 --json
-    leonid solar-forecast --at 2026-05-10 --update-cache     # fetch newer issues first
-    leonid solar-forecast --score out/                        # score every issue, write table + figures
+    leonid solar-forecast --at 2010-06-15 --json                  # the default method (anchored)
+    leonid solar-forecast --at 2010-06-15 --method msfc --json    # the MSFC issue as published
+    leonid solar-forecast --at 2026-05-10 --update-cache          # fetch newer issues first
+    leonid solar-forecast --score out/                            # score every issue with every method
+    leonid solar-forecast --score out/ --method msfc,default      # METHOD_forecast_scores_by_lead.csv each
 """
 
 from __future__ import annotations
@@ -35,6 +37,10 @@ def register(subparsers) -> None:
                    help="observed space-weather file the issue is joined to (default: the newest observed of the "
                         "cached downloads and packaged files)")
     p.add_argument("--score", metavar="OUTDIR", help="score all issues; write scores.parquet/csv and figures")
+    p.add_argument("--method", default=None, metavar="NAME",
+                   help="solar-cycle forecast method: msfc (NASA MSFC as published), anchored (MSFC anchored to "
+                        "the observed recent level), default (= anchored); with --score a comma list or 'all' "
+                        "(the default there: every method)")
     p.set_defaults(func=run)
 
 
@@ -47,6 +53,7 @@ def _load_archive(args):
 def run(args) -> int:
     import numpy as np
 
+    from leonid_core.spaceweather.forecast_methods import parse_methods, resolve_method
     from leonid_core.spaceweather.msfc import select_issue
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
@@ -61,11 +68,22 @@ def run(args) -> int:
         print(f"MSFC cache: {res.summary()}", file=sys.stderr)
         archive = _load_archive(args)
     if args.score:
-        _score(archive, args.score, args.space_weather_file)
+        for method in parse_methods(args.method):
+            _score(archive, args.score, args.space_weather_file, method)
     if not args.at:
         return 0
     at = to_mjd(args.at)
-    issue = select_issue(archive, at, rule=args.rule)
+    method = resolve_method(args.method or "default")
+    base = select_issue(archive, at, rule=args.rule)
+    anchored = None
+    if method == "anchored":
+        from leonid_core.io.spaceweather_files import latest_history
+        from leonid_core.spaceweather.anchored import anchored_forecast
+
+        anchored = anchored_forecast(archive, latest_history(args.space_weather_file), at, rule=args.rule)
+        issue = anchored.issue
+    else:
+        issue = base
     m0 = np.datetime64(mjd_to_iso(at)[:7], "M")
     months = m0 + 1 + np.arange(args.months)
     idx = (months - issue.months[0]).astype(int)
@@ -83,15 +101,24 @@ def run(args) -> int:
     ]
     out = {
         "at": mjd_to_iso(at),
+        "method": method,
         "issue_month": str(issue.issue_month),
-        "issue_file": issue.name,
-        "issue_path": issue.source_path,
+        "issue_file": base.name,
+        "issue_path": base.source_path,
         "published_from": mjd_to_iso(issue.published_mjd(args.rule)),
         "publication_rule": args.rule,
         "issue_last_month": str(issue.last_month),
-        "quantity": "13-month smoothed F10.7 [sfu] (MSFC 50 %, with 5 % and 95 %)",
+        "quantity": "13-month smoothed F10.7 [sfu] (50 %, with 5 % and 95 %)",
         "next_months": rows,
     }
+    if anchored is not None:
+        f = anchored.fit
+        out["anchored"] = {
+            "description": anchored.describe(), "departure_sfu": anchored.departure_sfu,
+            "anchor_month": str(anchored.anchor_month), "gain": f.gain, "tau_months": f.tau_months,
+            "n_training_issues": f.n_training_issues, "n_training_rows": f.n_training_rows,
+            "sigma_scale_at_lead_0_12_60": [float(v) for v in f.scale_at([0, 12, 60])],
+        }
     out.update(_observed_join(archive, at, args))
     age_days = at - issue.published_mjd(args.rule)
     if age_days > 62:
@@ -104,7 +131,10 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        print(f"{out['at']}: MSFC issue {issue.issue_month} ({issue.name}), published from {out['published_from']}")
+        print(f"{out['at']}: {method} forecast from MSFC issue {issue.issue_month} ({base.name}), "
+              f"published from {out['published_from']}")
+        if anchored is not None:
+            print(anchored.describe())
         print(f"observed space weather: {out['space_weather_file']}")
         for key in ("warning", "note", "observed_join_unavailable"):
             if key in out:
@@ -143,33 +173,47 @@ def _observed_join(archive, at: float, args) -> dict:
     return out
 
 
-def _score(archive, outdir, space_weather_file=None) -> None:
+def _score(archive, outdir, space_weather_file=None, method: str = "msfc") -> None:
+    """Score every issue of ``method`` (each made at its publication date) -> METHOD_forecast_scores*.
+
+    Files: ``METHOD_forecast_scores.parquet`` (one row per issue and month),
+    ``METHOD_forecast_scores_by_lead.csv`` (per lead: n_rows, n_issues, median_abs_error_sfu,
+    mean_error_sfu, rmse_sfu, p90_abs_error_sfu, calibration_5_95, frac_above_p95, frac_below_p5),
+    ``METHOD_forecast_scores_by_cycle.csv`` (the same per solar cycle 23/24/25 of the issue month),
+    ``METHOD_forecast_scores.png``; for msfc also ``msfc_forecasts.png`` (the archive).
+    """
     from pathlib import Path
 
     import numpy as np
 
     from leonid_core.spaceweather import forecast_scoring as fs
+    from leonid_core.spaceweather.forecast_methods import method_archive
     from leonid_core.plotting import forecast as pf
     from leonid_core.io.spaceweather_files import latest_history
 
     out = Path(outdir)
     hist = latest_history(space_weather_file)
-    table, summary = fs.score_archive(archive, hist)
-    fs.write_table(table, out / "msfc_forecast_scores.parquet")
-    fs.write_table(summary, out / "msfc_forecast_scores_by_lead.csv")
-    # observed 81-day centred average, recomputed from observed days only (full windows)
-    o = np.asarray(hist.observed, dtype=bool)
-    f_obs = np.asarray(hist.f107_obs, dtype=float)[o]
-    ctr81 = np.convolve(f_obs, np.ones(81) / 81.0, mode="valid")
-    dates = np.asarray(hist.dates)[o][40:-40]
-    pf.plot_msfc_archive(archive, out / "msfc_forecasts.png", dates, ctr81)
-    pf.plot_forecast_scores(summary, out / "msfc_forecast_scores.png")
+    issues, skipped = method_archive(method, archive, hist)
+    for name, reason in skipped:
+        print(f"{method}: issue {name} not scored: {reason}", file=sys.stderr)
+    table, summary = fs.score_archive(issues, hist)
+    fs.write_table(table, out / f"{method}_forecast_scores.parquet")
+    fs.write_table(summary, out / f"{method}_forecast_scores_by_lead.csv")
+    fs.write_table(fs.summarise_by_cycle(table), out / f"{method}_forecast_scores_by_cycle.csv")
+    if method == "msfc":
+        # observed 81-day centred average, recomputed from observed days only (full windows)
+        o = np.asarray(hist.observed, dtype=bool)
+        f_obs = np.asarray(hist.f107_obs, dtype=float)[o]
+        ctr81 = np.convolve(f_obs, np.ones(81) / 81.0, mode="valid")
+        dates = np.asarray(hist.dates)[o][40:-40]
+        pf.plot_msfc_archive(archive, out / "msfc_forecasts.png", dates, ctr81)
+    pf.plot_forecast_scores(summary, out / f"{method}_forecast_scores.png")
     s12 = summary[summary["lead_months"] == 12]
-    msg = f"scored {table['issue'].nunique()} issues, {len(table)} rows -> {out}"
+    msg = f"{method}: scored {table['issue'].nunique()} issues, {len(table)} rows -> {out}"
     if len(s12):
         r = s12.iloc[0]
         msg += (
-            f"; 12-month lead: median |error| {r['median_abs_error_sfu']:.1f} sfu, "
+            f"; 12-month lead: RMSE {r['rmse_sfu']:.1f} sfu, median |error| {r['median_abs_error_sfu']:.1f} sfu, "
             f"5-95 % calibration {r['calibration_5_95']:.2f}"
         )
     print(msg, file=sys.stderr)

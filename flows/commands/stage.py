@@ -21,6 +21,8 @@ def register(sub) -> None:
     p.add_argument("--lookback-days", type=float, default=30.0)
     p.add_argument("--lead-days", type=float, default=365.0)
     p.add_argument("--n-boot", type=int, default=100)
+    p.add_argument("--solar-forecast", default="default", choices=("msfc", "anchored", "default"),
+                   help="solar-cycle forecast of the predictive scenario (default: default = anchored)")
     add_runtime_arguments(p)
     p.set_defaults(func=run)
 
@@ -46,7 +48,8 @@ def run(args) -> int:
         fl, impl, params = flows.cb.cb_flow, flows.cb.cb, {**base, "lead_days": args.lead_days}
     else:
         params = {**base, "scenario": args.scenario, "dispersion": args.dispersion, "cases": args.cases,
-                  "lookback_days": args.lookback_days, "lead_days": args.lead_days}
+                  "lookback_days": args.lookback_days, "lead_days": args.lead_days,
+                  "solar_forecast": args.solar_forecast}
         if args.name == "propagate":
             fl, impl = flows.propagate.propagate_flow, flows.propagate.propagate
         else:

@@ -245,19 +245,24 @@ def run_cases(
     return df[PREDICTION_COLUMNS], res
 
 
-def scenario_space_weather(scenario: str, history, start_mjd: float, flux_k: np.ndarray, archive=None):
-    """Known (observed) space weather for perfect/historical; for predictive the MSFC issue
-    already published at ``start_mjd``, joined to the observations up to the start only."""
+def scenario_space_weather(scenario: str, history, start_mjd: float, flux_k: np.ndarray, archive=None,
+                           solar_forecast: str = "default"):
+    """Known (observed) space weather for perfect/historical; for predictive the solar-cycle
+    forecast of method ``solar_forecast`` (:mod:`leonid_core.spaceweather.forecast_methods`:
+    msfc, anchored, default) made from the MSFC issues published and the observations made
+    by ``start_mjd`` only."""
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     if scenario in ("perfect", "historical"):
         return HistoricalSpaceWeather(history)
     if scenario == "predictive":
-        from leonid_core.spaceweather.solar_forecast import contemporary_forecast
+        from leonid_core.spaceweather.forecast_methods import contemporary_source, resolve_method
+        method = resolve_method(solar_forecast)
         try:
-            return contemporary_forecast(start_mjd, flux_k=flux_k, archive=archive, history=history)
+            return contemporary_source(method, start_mjd, flux_k=flux_k, archive=archive, history=history)
         except ValueError as exc:  # no issue published yet (before 1999-03), stale, gaps
-            raise ValueError(f"no contemporary MSFC forecast at {mjd_to_iso(start_mjd)[:10]}: {exc}") from None
+            raise ValueError(f"no contemporary {method} solar-cycle forecast at {mjd_to_iso(start_mjd)[:10]}: "
+                             f"{exc}") from None
     raise ValueError(f"unknown scenario {scenario!r}; expected one of {SCENARIOS}")
 
 
@@ -283,8 +288,12 @@ def predict_object(
     max_duration_days: float | None = None,
     record_history: bool = False,
     cb: CbEstimate | None = None,
+    solar_forecast: str = "default",
 ) -> ObjectPrediction:
     """C_B for the scenario, the dispersed cases, the scenario's space weather, propagation.
+
+    ``solar_forecast``: the predictive scenario's solar-cycle forecast method (msfc, anchored,
+    default = anchored).
 
     ``cb``: a C_B from elsewhere (e.g. a catalog, :func:`leonid_core.backtest.cb_source.catalog_cb_estimate`)
     used instead of the scenario's estimate from the element sets.
@@ -293,7 +302,7 @@ def predict_object(
         cb = cb_for_scenario(setup, scenario, lookback_days)
     cases = sample_cases(setup.norad_id, scenario, n_dispersed, dispersion)  # case 0 nominal
     try:
-        sw = scenario_space_weather(scenario, history, setup.start_mjd, cases.flux_k, archive)
+        sw = scenario_space_weather(scenario, history, setup.start_mjd, cases.flux_k, archive, solar_forecast)
     except ValueError as exc:
         raise ObjectExcluded(setup.norad_id, str(exc)) from None
     try:

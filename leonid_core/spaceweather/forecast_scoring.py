@@ -113,6 +113,27 @@ def summarise_by_lead(table: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index()
 
 
+#: First month of each solar cycle (SILSO minima of the 13-month smoothed sunspot number:
+#: 1996-08, 2008-12, 2019-12); an issue belongs to the cycle in progress in its issue month.
+SOLAR_CYCLE_STARTS = {23: "1996-08", 24: "2008-12", 25: "2019-12"}
+
+
+def solar_cycle_of(months) -> np.ndarray:
+    """Solar cycle number (23, 24, 25; 22 before 1996-08) of months (datetime64)."""
+    m = np.asarray(months).astype("datetime64[M]")
+    starts = np.array(list(SOLAR_CYCLE_STARTS.values()), dtype="datetime64[M]")
+    first = min(SOLAR_CYCLE_STARTS)
+    return first - 1 + np.searchsorted(starts, m, side="right")
+
+
+def summarise_by_cycle(table: pd.DataFrame) -> pd.DataFrame:
+    """:func:`summarise_by_lead` per solar cycle of the issue month: a ``cycle`` column first."""
+    cyc = solar_cycle_of(table["issue_month"].to_numpy())
+    parts = [summarise_by_lead(table[cyc == c]).assign(cycle=int(c)) for c in np.unique(cyc)]
+    out = pd.concat(parts, ignore_index=True)
+    return out[["cycle"] + [c for c in out.columns if c != "cycle"]]
+
+
 def write_table(df: pd.DataFrame, path) -> Path:
     """Write a score table as CSV (``.csv``) or Parquet (``.parquet``); returns the path."""
     path = Path(path)
