@@ -13,7 +13,9 @@ from leonid_core.spaceweather import anchored as an
 from leonid_core.spaceweather import forecast_methods as fm
 from leonid_core.spaceweather import forecast_scoring as fs
 from leonid_core.spaceweather import msfc
-from leonid_core.spaceweather.history import SpaceWeatherHistory, load_default_history
+from leonid_core.io.msfc_files import load_archive
+from leonid_core.io.spaceweather_files import latest_history
+from leonid_core.spaceweather.history import SpaceWeatherHistory
 from leonid_core.timeutil import to_mjd
 
 DATA = Path(__file__).parent / "data" / "msfc"
@@ -144,7 +146,7 @@ def test_band_is_calibrated_on_synthetic_errors(linear_history):
 # ---------------------------------------------------------------- real data: causality and consistency
 @pytest.fixture(scope="module")
 def real():
-    return msfc.load_archive(include_cache=False), load_default_history()
+    return load_archive(include_cache=False), latest_history()
 
 
 def _spoil_after(hist, t):
