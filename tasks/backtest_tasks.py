@@ -41,13 +41,6 @@ SCORE_VERSION = code_version("leonid_core.backtest.report")
 
 
 # --------------------------------------------------------------------------- inputs
-def space_weather_file() -> Path:
-    """The space-weather file of the one rule (:func:`leonid_core.io.spaceweather_files.space_weather_file`)."""
-    from leonid_core.io.spaceweather_files import space_weather_file as choose
-
-    return choose()
-
-
 @lru_cache(maxsize=4)
 def _history(path: str):
     from leonid_core.spaceweather.celestrak_format import load_space_weather
@@ -58,7 +51,9 @@ def _history(path: str):
 def space_weather_params(path: Path | str | None = None) -> dict:
     """The space-weather file: ``space_weather_sha`` (its content fingerprint, part of the keys)
     and ``space_weather_file`` (its path, a non-key input: moving the file changes nothing)."""
-    path = Path(path) if path is not None else space_weather_file()
+    from leonid_core.io.spaceweather_files import space_weather_file
+
+    path = space_weather_file(path)  # the one rule: explicit file, else newest of cache and packaged
     return {"space_weather_file": str(path.resolve()), "space_weather_sha": file_fingerprint(path)}
 
 

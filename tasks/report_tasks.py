@@ -167,14 +167,8 @@ def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str,
 
 
 def summary_json(path: Path, summary: dict) -> None:
-    atomic_write_text(Path(path), json.dumps(summary, indent=2, default=_default) + "\n")
+    """``summary`` as JSON (:func:`leonid_core.jsonable.to_jsonable`; NaN written as null), atomically."""
+    from leonid_core.jsonable import to_jsonable
 
-
-def _default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o)}")
+    text = json.dumps(to_jsonable(summary, Path(path).name, non_finite="null"), indent=2)
+    atomic_write_text(Path(path), text + "\n")

@@ -158,11 +158,17 @@ def test_climatology_reproduces_the_historical_mean_cycle(observed_monthly):
 
 def test_climatology_uses_only_data_before_the_cut(hist):
     cut = to_mjd("1999-04-01")
-    clim = sc.climatology_from_history(hist, before_mjd=cut)
+    clim = forecast.observed_state(hist, cut).climatology  # what a forecast starting then builds
     assert clim.built_through_mjd <= cut
     assert clim.cycle_minima_mjd.max() < cut
-    later = sc.climatology_from_history(hist)
+    later = _latest_climatology(hist)
     assert later.n_cycles > clim.n_cycles
+
+
+def _latest_climatology(hist):
+    """The climatology of the whole observed record (built through its last observed day)."""
+    end = float(hist.mjd[hist.n_observed - 1]) + 1.0
+    return forecast.observed_state(hist, end).climatology
 
 
 # ---------------------------------------------------------------- sigma
@@ -266,7 +272,7 @@ def test_refuses_future_or_stale_issues_and_stale_observations(hist, may2010):
                          hist.ap_daily[: int(T0 - hist.mjd0) - 10])
     with pytest.raises(SpaceWeatherCoverageError, match="days before the start 2010-06-15"):
         ForecastSpaceWeather(short, may2010, T0)
-    late_clim = sc.climatology_from_history(hist)
+    late_clim = _latest_climatology(hist)
     with pytest.raises(ValueError, match="must not see the future"):
         ForecastSpaceWeather(hist, may2010, T0, climatology=late_clim)
 
@@ -347,7 +353,7 @@ def test_scoring_against_known_truth(may2010, tmp_path):
 
 def test_scoring_real_issues_with_the_real_record(observed_monthly):
     months, means = observed_monthly
-    m, s = forecast_scoring.observed_smoothed_from_monthly(months, means)
+    m, s = sc.smooth13(months, means)
     arch = msfc_io.load_archive(include_cache=False)
     table = forecast_scoring.score_issues(arch, m, s)
     summ = forecast_scoring.summarise_by_lead(table).set_index("lead_months")

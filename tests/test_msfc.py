@@ -13,6 +13,7 @@ import pytest
 from leonid_core.spaceweather import msfc
 
 from leonid_core.io import msfc_files as msfc_io
+from leonid_core.io.cache import resolve_cache_dir
 from leonid_core.io.http import DownloadError
 from leonid_core.spaceweather.msfc import MsfcFormatError
 from leonid_core.timeutil import datetime64_to_mjd, to_mjd
@@ -290,7 +291,7 @@ def test_update_cache_fetches_months_after_the_archive(tmp_path):
 
 def test_default_cache_dir_env(monkeypatch, tmp_path):
     monkeypatch.setenv("LEONID_CACHE", str(tmp_path))
-    assert msfc_io.default_cache_dir() == tmp_path / "msfc"
+    assert resolve_cache_dir("msfc") == tmp_path / "msfc"
 
 
 def test_month_mid_mjd():

@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from sgp4.io import compute_checksum as tle_checksum
 
 from leonid_core.catalog.discos import load_discos_cb
 from leonid_core.catalog.satcat import load_satcat
 from leonid_core.elements.omm import parse_gp_csv_text, parse_gp_json_text
-from leonid_core.elements.tle import parse_tle_text, tle_checksum
+from leonid_core.elements.tle import parse_tle_text
 from leonid_core.spaceweather.celestrak_format import load_sw_csv
 
 DATA = Path(__file__).parent / "data"

@@ -9,6 +9,14 @@ from leonid_core.backtest import scoring as S
 MJD0 = 60000.0  # realistic epoch magnitude to exercise precision
 
 
+
+def crps_pairwise(x, y):
+    """Reference CRPS [days] by the whitepaper's literal O(n^2) double sum, per object row."""
+    n = x.shape[-1]
+    term1 = np.mean(np.abs(x - y[..., None]), axis=-1)
+    term2 = np.sum(np.abs(x[..., :, None] - x[..., None, :]), axis=(-2, -1)) / (2.0 * n**2)
+    return term1 - term2
+
 def crps_by_quadrature(x, y):
     """Independent CRPS definition: integral of (F_ens(t) - 1{t >= y})^2 dt, evaluated exactly
     on the piecewise-constant grid of the sorted cases and the truth."""
@@ -50,7 +58,7 @@ def test_crps_sorted_equals_double_sum_and_quadrature():
     x = MJD0 + rng.normal(0, 30, size=(6, 37))
     y = MJD0 + rng.normal(0, 40, size=6)
     fast = S.crps_empirical(x, y)
-    np.testing.assert_allclose(fast, S.crps_pairwise(x, y), rtol=1e-10, atol=1e-8)
+    np.testing.assert_allclose(fast, crps_pairwise(x, y), rtol=1e-10, atol=1e-8)
     ref = [crps_by_quadrature(x[k] - MJD0, y[k] - MJD0) for k in range(6)]
     np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-8)
 

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from leonid_core.io import spaceweather_files as swio
+from leonid_core.io.cache import resolve_cache_dir
 from leonid_core.spaceweather.celestrak_format import load_space_weather
 from leonid_core.spaceweather.history import HistoricalSpaceWeather, SpaceWeatherHistory
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError, SpaceWeatherSource
@@ -570,12 +571,12 @@ def test_download_respects_max_age_and_is_atomic(tmp_path):
 
 def test_cache_dir_env_override(tmp_path, monkeypatch):
     monkeypatch.setenv("LEONID_CACHE", str(tmp_path / "lc"))
-    assert swio.default_cache_dir() == tmp_path / "lc" / "spaceweather"
+    assert resolve_cache_dir("spaceweather") == tmp_path / "lc" / "spaceweather"
     p = swio.download_space_weather(CT_TXT.resolve().as_uri())
     assert p == tmp_path / "lc" / "spaceweather" / "SW-All_excerpt.txt"
     monkeypatch.delenv("LEONID_CACHE")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert swio.default_cache_dir() == tmp_path / "xdg" / "leonid" / "spaceweather"
+    assert resolve_cache_dir("spaceweather") == tmp_path / "xdg" / "leonid" / "spaceweather"
 
 
 def test_latest_history_picks_newest_of_cache_and_packaged(tmp_path, monkeypatch):

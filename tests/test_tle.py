@@ -47,7 +47,6 @@ def test_every_real_line_passes_independent_checksum_and_validation():
     lines = [ln for ln in (HIST / "4814.tle").read_text().splitlines() if ln[:2] in ("1 ", "2 ")]
     assert len(lines) > 200
     assert all(int(ln[68]) == checksum(ln) for ln in lines)
-    assert all(tle.tle_checksum(ln) == checksum(ln) for ln in lines)
     for l1, l2 in zip(lines[::2], lines[1::2]):
         assert tle.validate_tle_pair(l1, l2) == []
 

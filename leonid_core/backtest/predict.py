@@ -43,6 +43,7 @@ from leonid_core.dynamics.propagator import STATUS_DEORBITED, MeanElements, Prop
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError, SpaceWeatherSource
 from leonid_core.timeutil import mjd_to_datetime64, mjd_to_iso
 from leonid_core.backtest.truth import TruthResult, find_truth, start_state_index
+from leonid_core.jsonable import to_jsonable
 
 SCENARIOS = ("perfect", "historical", "predictive")
 DEFAULT_LEAD_DAYS = 365.0
@@ -331,8 +332,8 @@ def setup_to_artefact(setup: ObjectSetup) -> tuple[dict, dict[str, pd.DataFrame]
                      "raan_rad": float(el.raan_rad), "argp_rad": float(el.argp_rad)},
         "decay_mjd": None if not np.isfinite(setup.decay_mjd) else setup.decay_mjd,
         "notes": setup.notes,
-        "counts_to_start": _jsonable(setup.inst_to_start.counts),
-        "counts_to_truth": _jsonable(setup.inst_to_truth.counts),
+        "counts_to_start": to_jsonable(setup.inst_to_start.counts, "counts_to_start"),
+        "counts_to_truth": to_jsonable(setup.inst_to_truth.counts, "counts_to_truth"),
     }
     tables = {
         "sets_to_start": setup.inst_to_start.sets, "pairs_to_start": setup.inst_to_start.pairs,
@@ -358,14 +359,3 @@ def setup_from_artefact(meta: dict, tables: dict[str, pd.DataFrame]) -> ObjectSe
         decay_mjd=float("nan") if meta.get("decay_mjd") is None else float(meta["decay_mjd"]),
         notes=dict(meta.get("notes", {})),
     )
-
-
-def _jsonable(d: dict) -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, (np.integer,)):
-            v = int(v)
-        elif isinstance(v, (np.floating,)):
-            v = float(v)
-        out[str(k)] = v
-    return out

@@ -172,15 +172,6 @@ def crps_empirical(predicted_mjd, truth_mjd) -> np.ndarray:
     return term1 - spread / n**2
 
 
-def crps_pairwise(predicted_mjd, truth_mjd) -> np.ndarray:
-    """Reference O(n^2) CRPS [days] by the literal double sum (for testing and small n)."""
-    x, y = _ensemble(predicted_mjd, truth_mjd)
-    n = x.shape[-1]
-    term1 = np.mean(np.abs(x - y[..., None]), axis=-1)
-    term2 = np.sum(np.abs(x[..., :, None] - x[..., None, :]), axis=(-2, -1)) / (2.0 * n**2)
-    return term1 - term2
-
-
 def rank_percentile(predicted_mjd, truth_mjd) -> np.ndarray:
     """Rank percentile of the truth in the ensemble, count{x_i <= y} / n, shape (...)."""
     x, y = _ensemble(predicted_mjd, truth_mjd)

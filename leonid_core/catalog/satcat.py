@@ -275,10 +275,6 @@ class FilterResult:
     table: pd.DataFrame | None = None
     n_input: int = 0
 
-    def report_table(self) -> pd.DataFrame:
-        """The steps as a DataFrame (columns filter, description, removed, remaining, applied, note)."""
-        return pd.DataFrame([asdict(s) for s in self.steps])
-
     def to_dict(self) -> dict:
         return {
             "n_input": self.n_input,

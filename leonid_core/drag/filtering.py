@@ -149,13 +149,10 @@ class CbEstimate:
     object_id: str = ""
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        for k, v in d.items():
-            if isinstance(v, (np.floating, np.integer)):
-                d[k] = v.item()
-            if isinstance(d[k], float) and not np.isfinite(d[k]):
-                d[k] = None
-        return d
+        """The fields as JSON values (numpy scalars converted, NaN as None)."""
+        from leonid_core.jsonable import to_jsonable
+
+        return to_jsonable(asdict(self), f"C_B estimate {self.object_id}", non_finite="null")
 
 
 # --------------------------------------------------------------------------- helpers

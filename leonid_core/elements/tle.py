@@ -66,7 +66,6 @@ __all__ = [
     "parse_tle_lines",
     "parse_tle_text",
     "read_text_file",
-    "tle_checksum",
     "validate_tle_pair",
 ]
 
@@ -147,11 +146,6 @@ _L2_FIELDS = (
 _L2_BLANKS = (1, 7, 16, 25, 33, 42, 51)
 
 
-def tle_checksum(line: str) -> int:
-    """Mod-10 TLE checksum of columns 1-68: digits add their value, '-' adds 1 (sgp4.io)."""
-    return compute_checksum(line)
-
-
 def _catnum(field: str) -> int:
     """Catalog number field (cols 3-7), Alpha-5 aware -> int."""
     field = field.strip()
@@ -188,7 +182,7 @@ def validate_tle_pair(line1: str, line2: str) -> list[tuple[str, str]]:
         if not line[68].isdigit():
             problems.append(("checksum", f"line {num} column 69 {line[68]!r} is not a checksum digit"))
         else:
-            expected = tle_checksum(line)
+            expected = compute_checksum(line)  # mod 10 of columns 1-68, '-' counts 1
             if int(line[68]) != expected:
                 problems.append(("checksum", f"line {num} checksum {line[68]} does not match computed {expected}"))
         bad_blanks = [i + 1 for i in blanks if line[i] != " "]

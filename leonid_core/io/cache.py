@@ -23,3 +23,8 @@ def cache_root() -> Path:
 def cache_dir(kind: str) -> Path:
     """Cache folder for one kind of downloaded data, e.g. ``spaceweather``, ``msfc``."""
     return cache_root() / kind
+
+
+def resolve_cache_dir(kind: str, override: str | os.PathLike | None = None) -> Path:
+    """``override`` (a caller's explicit folder) if given, else :func:`cache_dir` of ``kind``."""
+    return Path(override) if override is not None else cache_dir(kind)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from leonid_core.io.cache import cache_dir as _cache_dir
+from leonid_core.io.cache import resolve_cache_dir
 from leonid_core.elements.omm import parse_gp_csv_text, parse_gp_json_text
 from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
 from leonid_core.elements.tidy import empty_tidy_table
@@ -35,7 +35,6 @@ __all__ = [
     "CELESTRAK_GP_URL",
     "DEFAULT_MAX_AGE_HOURS",
     "CelesTrakError",
-    "default_cache_dir",
     "fetch_gp",
     "fetch_gp_many",
     "fetch_gp_raw",
@@ -72,11 +71,6 @@ def gp_url(catnr: int | None = None, group: str | None = None, fmt: str = "json"
     return f"{CELESTRAK_GP_URL}?{urllib.parse.urlencode(q)}"
 
 
-def default_cache_dir() -> Path:
-    """``leonid_core.io.cache.cache_dir("celestrak")`` (``$LEONID_CACHE/celestrak`` or the user cache)."""
-    return _cache_dir("celestrak")
-
-
 def _cache_file(cache_dir: Path, catnr, group, fmt: str) -> Path:
     key = f"CATNR-{int(catnr)}" if catnr is not None else f"GROUP-{group}"
     return cache_dir / f"gp_{key}.{_EXT[fmt.lower()]}"
@@ -107,12 +101,12 @@ def fetch_gp_raw(
     """Raw GP reply and its source label (cache path or URL).
 
     Replies are cached as ``<cache_dir>/gp_CATNR-<n>.<ext>`` / ``gp_GROUP-<name>.<ext>``
-    (default folder :func:`default_cache_dir`).  A cached reply younger than
+    (default folder ``$LEONID_CACHE/celestrak`` or the user cache).  A cached reply younger than
     ``max_age_hours`` is returned without a request (``None``: any cached reply is used;
     ``0``: always download).  Error replies raise :class:`CelesTrakError` and are not cached.
     """
     url = gp_url(catnr, group, fmt)
-    path = _cache_file(Path(cache_dir) if cache_dir is not None else default_cache_dir(), catnr, group, fmt)
+    path = _cache_file(resolve_cache_dir("celestrak", cache_dir), catnr, group, fmt)
     if path.exists():
         age_h = (time.time() - path.stat().st_mtime) / 3600.0
         if max_age_hours is None or age_h < max_age_hours:

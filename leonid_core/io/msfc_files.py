@@ -34,7 +34,7 @@ import numpy as np
 
 from leonid_core.elements.report import QuarantineEntry
 from leonid_core.io.atomic import atomic_write_bytes
-from leonid_core.io.cache import cache_dir
+from leonid_core.io.cache import resolve_cache_dir
 from leonid_core.io.http import Opener, http_get
 from leonid_core.spaceweather.msfc import (
     ISSUE_FILE_NAME_RE,
@@ -48,11 +48,6 @@ from leonid_core.spaceweather.msfc import (
 
 MSFC_UPLOADS_URL = "https://www.nasa.gov/wp-content/uploads"
 _MAX_BYTES = 2_000_000  # an issue is ~20 kB; anything larger is not an issue table
-
-
-def default_cache_dir() -> Path:
-    """The MSFC issue cache (see :mod:`leonid_core.io.cache` for the rule; not created here)."""
-    return cache_dir("msfc")
 
 
 def candidate_urls(issue_month) -> list[str]:
@@ -85,7 +80,7 @@ def fetch_issue(issue_month, cache_dir=None, opener: Opener | None = None, timeo
     recorded in ``attempts`` and the next candidate URL is tried.
     """
     m = np.datetime64(issue_month, "M")
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    cache = resolve_cache_dir("msfc", cache_dir)
     opener = opener or functools.partial(http_get, max_bytes=_MAX_BYTES)
     name = issue_file_name(m)
     attempts: list[str] = []
@@ -176,7 +171,7 @@ def load_archive(directories=None, include_cache: bool = True) -> MsfcArchive:
     if directories is None:
         directories = [packaged_archive_dir()]
         if include_cache:
-            cache = default_cache_dir()
+            cache = resolve_cache_dir("msfc")
             if cache.is_dir():
                 directories.append(cache)
     by_month: dict = {}
@@ -235,7 +230,7 @@ def default_archive() -> MsfcArchive:
     modification time), so a backtest over many objects parses the 325 files once.
     """
     dirs = [packaged_archive_dir()]
-    cache = default_cache_dir()
+    cache = resolve_cache_dir("msfc")
     if cache.is_dir():
         dirs.append(cache)
     key = tuple((str(d), d.stat().st_mtime_ns) for d in dirs)

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from leonid_core.io.cache import cache_dir as _cache_dir
+from leonid_core.io.cache import resolve_cache_dir
 from leonid_core.elements.omm import parse_gp_csv_text, parse_gp_json_text
 from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
 from leonid_core.elements.tidy import empty_tidy_table
@@ -239,7 +239,7 @@ class SpaceTrackSource:
         self._getter = credentials
         self.limiter = limiter or SlidingWindowLimiter()
         self._factory = client_factory or _default_client_factory(rush_store=rush_store)
-        self.cache_dir = Path(cache_dir) if cache_dir is not None else _cache_dir("spacetrack")
+        self.cache_dir = resolve_cache_dir("spacetrack", cache_dir)
         self._client = None
         self._classes_used: set[str] = set()
         self.n_requests = 0  # requests issued through this source (cache hits excluded)

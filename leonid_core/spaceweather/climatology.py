@@ -88,10 +88,6 @@ class SolarClimatology:
         std = np.interp(phi, xp, np.concatenate([self.std_sfu, self.std_sfu[:1]]))
         return mean, std
 
-    def phase_at(self, mjd, minimum_mjd: float) -> np.ndarray:
-        """Phase (unwrapped, cycles since ``minimum_mjd``) of times ``mjd`` for a cycle starting then."""
-        return (np.asarray(mjd, dtype=float) - minimum_mjd) / self.period_days
-
     def describe(self) -> str:
         mins = ", ".join(mjd_to_iso(m)[:7] for m in self.cycle_minima_mjd)
         return (
@@ -249,12 +245,6 @@ def observed_smoothed_f107(history, before_mjd: float | None = None):
     mm = monthly_means(dates[use], clean)
     months, smoothed = smooth13(mm.months, mm.mean_sfu)
     return months, smoothed, float(day_end[use].max())
-
-
-def climatology_from_history(history, before_mjd: float | None = None, n_phase: int = 240) -> SolarClimatology:
-    """Mean cycle from the observed F10.7 of a history, using only days ending by ``before_mjd``."""
-    months, smoothed, through = observed_smoothed_f107(history, before_mjd)
-    return build_climatology(months, smoothed, n_phase=n_phase, built_through_mjd=through)
 
 
 def _mid_mjd(months) -> np.ndarray:

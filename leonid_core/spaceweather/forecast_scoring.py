@@ -25,20 +25,7 @@ import pandas as pd
 
 from leonid_core.spaceweather.solar_forecast import issue_sigma
 from leonid_core.spaceweather.msfc import MsfcArchive
-from leonid_core.spaceweather.climatology import monthly_means, smooth13
-
-
-def observed_smoothed_from_history(history, before_mjd: float | None = None):
-    """(months datetime64[M], observed 13-month smoothed F10.7 [sfu]) from a SpaceWeatherHistory."""
-    from leonid_core.spaceweather.climatology import observed_smoothed_f107
-
-    months, smoothed, _ = observed_smoothed_f107(history, before_mjd)
-    return months, smoothed
-
-
-def observed_smoothed_from_monthly(months, monthly_mean_sfu):
-    """(months, 13-month smoothed) from monthly means (gaps allowed; NaN where undefined)."""
-    return smooth13(months, monthly_mean_sfu)
+from leonid_core.spaceweather.climatology import observed_smoothed_f107
 
 
 def score_issues(archive: MsfcArchive, obs_months, obs_smoothed_sfu, sigma_mode: str = "split") -> pd.DataFrame:
@@ -149,12 +136,6 @@ def write_table(df: pd.DataFrame, path) -> Path:
 
 def score_archive(archive: MsfcArchive, history, sigma_mode: str = "split"):
     """(row table, summary by lead) for an archive against a SpaceWeatherHistory's observed F10.7."""
-    months, smoothed = observed_smoothed_from_history(history)
+    months, smoothed, _ = observed_smoothed_f107(history)
     table = score_issues(archive, months, smoothed, sigma_mode=sigma_mode)
     return table, summarise_by_lead(table)
-
-
-def monthly_from_daily(dates, f107_sfu, observed=None):
-    """Convenience: (months, monthly mean) of complete months (see solar_climatology.monthly_means)."""
-    mm = monthly_means(dates, f107_sfu, observed)
-    return mm.months, mm.mean_sfu

@@ -151,25 +151,6 @@ class MsfcIssue:
         """Lead time of each row in months: row month - issue month (-6 for the first row)."""
         return (self.months - self.issue_month).astype(int)
 
-    def to_frame(self):
-        """The rows as a pandas DataFrame (one row per month)."""
-        import pandas as pd
-
-        return pd.DataFrame(
-            {
-                "issue": self.name,
-                "issue_month": np.repeat(self.issue_month, len(self.months)).astype("datetime64[s]"),
-                "month": self.months.astype("datetime64[s]"),
-                "lead_months": self.lead_months(),
-                "f107_p95": self.f107_p95,
-                "f107_p50": self.f107_p50,
-                "f107_p5": self.f107_p5,
-                "ap_p95": self.ap_p95,
-                "ap_p50": self.ap_p50,
-                "ap_p5": self.ap_p5,
-            }
-        )
-
 
 @dataclass(frozen=True)
 class MsfcArchive:

@@ -344,24 +344,23 @@ class ForecastSpaceWeather:
             raise IndexError(f"case index out of range: this source has {self.n_cases} case(s)")
         return np.broadcast_to(self.flux_k[c], np.broadcast_shapes(shape, c.shape))
 
+    def _level(self, t: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Case F10.7 level [sfu]: mean + k sigma (sigma above or below), floored."""
+        sig = np.where(k >= 0, self._interp(self._sig_plus, t), self._interp(self._sig_minus, t))
+        return np.maximum(self._interp(self._mean, t) + k * sig, self.f107_floor_sfu)
+
     def f107_curve(self, mjd_utc, case=None) -> np.ndarray:
         """Case F10.7 level [sfu] (the f107a MSIS input) at times ``mjd_utc``."""
         t = np.asarray(mjd_utc, dtype=float)
         check_coverage(t, self.coverage_mjd, "forecast space weather")
-        k = self._case_k(case, t.shape)
-        sig = np.where(k >= 0, self._interp(self._sig_plus, t), self._interp(self._sig_minus, t))
-        return np.maximum(self._interp(self._mean, t) + k * sig, self.f107_floor_sfu)
+        return self._level(t, self._case_k(case, t.shape))
 
     def msis_inputs(self, mjd_utc, case=None) -> MsisInputs:
         t = np.asarray(mjd_utc, dtype=float)
         check_coverage(t, self.coverage_mjd, "forecast space weather")
         k = self._case_k(case, t.shape)
-        t_prev = np.maximum(t - 1.0, self.start_mjd)
-        m = self._interp(self._mean, np.stack([t, t_prev]))
-        sp = self._interp(self._sig_plus, np.stack([t, t_prev]))
-        sm = self._interp(self._sig_minus, np.stack([t, t_prev]))
-        val = np.maximum(m + k * np.where(k >= 0, sp, sm), self.f107_floor_sfu)
-        f107a, f107 = val[0], val[1]
+        f107a = self._level(t, k)
+        f107 = self._level(np.maximum(t - 1.0, self.start_mjd), k)  # the previous day's level
         ap = self._interp(self._ap, t)
         shape = f107a.shape
         return MsisInputs(f107=f107, f107a=f107a, ap=np.broadcast_to(ap[..., None], shape + (7,)).copy())
