@@ -155,8 +155,9 @@ class _Rhs:
     """
 
     def __init__(self, space_weather: SpaceWeatherSource, n_quadrature: int, density_model, omega_atm_rad_s,
-                 short_period_radius: bool = True):
+                 short_period_radius: bool = True, density_factor=None):
         self.short_period_radius = bool(short_period_radius)
+        self.density_factor = density_factor
         self.sw = space_weather
         self.density = density_model
         self.omega = float(omega_atm_rad_s)
@@ -174,6 +175,10 @@ class _Rhs:
         m = t_mjd.size
         drivers = self.sw.msis_inputs(t_mjd, case)
         self.n_density_calls += 1
+        fac = None
+        if self.density_factor is not None:  # drag is linear in rho * C_B: scale C_B by the factor
+            fac = np.broadcast_to(np.asarray(self.density_factor(t_mjd, drivers), float), (m,))
+            cb_scaled = np.ascontiguousarray(cb_scaled * fac)
         if self.native is not None:
             ensure_native_switches()
             f107, f107a, ap = _driver_arrays(drivers, (m,))
@@ -186,7 +191,7 @@ class _Rhs:
                     f"NRLMSISE-00 returned a non-finite density at alt={alt[c, k]:.1f} km, lat={lat[c, k]:.2f}, "
                     f"lon={lon[c, k]:.2f}, f107={f107[c]}, f107a={f107a[c]}, ap={ap[c]} (MJD {t_mjd[c]:.5f})"
                 )
-            return dy, rho_mean
+            return dy, (rho_mean if fac is None else rho_mean * fac)
         lat, lon, alt = quadrature_points(t_mjd, y, self.cosE, self.sinE, self.short_period_radius)
         drivers_b = type(drivers)(
             f107=np.asarray(drivers.f107)[:, None],
@@ -195,6 +200,10 @@ class _Rhs:
         )
         rho = self.density(t_mjd[:, None], lat, lon, alt, drivers_b)  # kg/m^3
         rho = np.ascontiguousarray(np.broadcast_to(np.asarray(rho, float), lat.shape))
+        if fac is not None:  # the recorded density is the corrected one (cb_scaled carries fac)
+            dy, rho_mean = averaged_rates(y, cb_scaled, rho, self.cosE, self.sinE, self.w, self.omega,
+                                          self.short_period_radius)
+            return dy, rho_mean * fac
         return averaged_rates(y, cb_scaled, rho, self.cosE, self.sinE, self.w, self.omega,
                               self.short_period_radius)
 
@@ -209,6 +218,15 @@ class _Rhs:
         self.n_density_calls += 3
         ensure_native_switches()
         f107, f107a, ap = _driver_arrays(drivers, (2, m))
+        if self.density_factor is not None:
+            # the compiled stages 2-4 share one C_B, so they share one factor: (4 f_mid + f_end) / 5
+            # gives the stages' RK4-weighted factor mean of the exact per-stage factors (k1 has
+            # f(t)), i.e. no first-order bias; the factor follows the 81-day mean F10.7 and the
+            # season, smooth within a (<= 1 day) step (tested against the exact per-stage path)
+            fac = [np.broadcast_to(np.asarray(self.density_factor(
+                t_mjd + frac * dt_days, type(drivers)(f107=f107[j], f107a=f107a[j], ap=ap[j])), float), (m,))
+                for j, frac in ((0, 0.5), (1, 1.0))]
+            cb_scaled = cb_scaled * (0.8 * fac[0] + 0.2 * fac[1])
         y_new, bad = rk4_rest_nrlmsise00(self.native, t_mjd, np.ascontiguousarray(y, dtype=float),
                                          np.ascontiguousarray(cb_scaled, dtype=float), dt_days, k1,
                                          f107, f107a, ap, self.cosE, self.sinE, self.w, self.omega,
@@ -278,6 +296,7 @@ def propagate(
     omega_atm_rad_s: float = OMEGA_EARTH_RAD_S,
     short_period_radius: bool = True,
     propulsion=None,
+    density_factor=None,
 ) -> PropagationResult:
     """Propagate N cases of mean elements until the mean SMA altitude crosses ``threshold_km``.
 
@@ -333,6 +352,10 @@ def propagate(
         Hold a mean SMA altitude with a finite thruster until the propellant runs out or
         its end date, then decay freely (control law: :mod:`leonid_core.dynamics.propulsion`);
         ``cb_m2_per_kg`` is then the C_B at the wet mass.
+    density_factor : callable, optional
+        ``(t_mjd, MsisInputs) -> multiplier`` of the density, per case, from the stage's time
+        and drivers (a density-model correction that depends on the atmosphere's state, e.g.
+        :class:`leonid_core.drag.solar_correction.SolarDensityCorrection`); None = 1.
     """
     sizes = [np.size(v) for v in (elements.a_km, elements.e, elements.inc_rad, elements.raan_rad,
                                   elements.argp_rad, cb_m2_per_kg, scale)]
@@ -359,7 +382,7 @@ def propagate(
         n_quadrature = 16 if emax < 0.02 else (32 if emax < 0.06 else 48)
 
     control = None if propulsion is None else propulsion.controller(n_cases)
-    rhs = _Rhs(space_weather, n_quadrature, density_model, omega_atm_rad_s, short_period_radius)
+    rhs = _Rhs(space_weather, n_quadrature, density_model, omega_atm_rad_s, short_period_radius, density_factor)
     src_step = float(getattr(space_weather, "max_step_days", np.inf))
     step_cap_days = min(max_step_days, src_step, max_days)
     cov_lo, cov_hi = getattr(space_weather, "coverage_mjd", (-np.inf, np.inf))
