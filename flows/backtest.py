@@ -16,6 +16,7 @@ from prefect import flow
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest.cb_source import CB_SOURCES, check_cb_source
+from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
 from leonid_core.spaceweather.forecast_methods import resolve_method
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
@@ -31,7 +32,8 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
              lead_days: float = 365.0, n_boot: int = 100, norad_ids=None, artefacts: str | None = None,
              figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
              discos: str | None = None, compare_cb_sources: bool = False,
-             refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
+             refresh: list[str] | None = None, solar_forecast: str = "default",
+             cb_method: str = DEFAULT_CB_METHOD) -> dict:
     """Run the backtest on ``executor`` (see module docstring); returns the summary dict.
 
     ``solar_forecast``: the predictive scenario's solar-cycle forecast method (msfc, anchored,
@@ -71,7 +73,7 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
             for d in dispersions:
                 pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n,
                                             lookback_days, sw_params, catalog_cb=catalog, cb_source=src,
-                                            solar_forecast=solar_forecast)
+                                            solar_forecast=solar_forecast, cb_method=cb_method)
                 sk = stages.score_stage(executor, store, counter, pk, scenario, float(d), n_boot, cb_source=src)
                 runs[name].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk, "cases": n,
                                    "cb_source": src})
@@ -93,14 +95,14 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
                                        best["cases"], sw_params["space_weather_file"],
                                        out_dir / "example_propagation.png", lookback_days,
                                        catalog_cb=catalog.get(nid) if best["cb_source"] != "tle" else None,
-                                       solar_forecast=solar_forecast)
+                                       solar_forecast=solar_forecast, cb_method=cb_method)
 
     study = []
     for lb in lookback_study or []:
         sweep = []
         for d in dispersions:
             pk = stages.propagate_stage(executor, store, counter, cb_keys, "historical", float(d), int(cases),
-                                        float(lb), sw_params)
+                                        float(lb), sw_params, cb_method=cb_method)
             sk = stages.score_stage(executor, store, counter, pk, "historical", float(d), n_boot,
                                     label=f"lookback{lb:g}:{d:g}")
             if sk:
@@ -150,6 +152,7 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
         "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
         "test_set": test_set,
         "solar_forecast": resolve_method(solar_forecast),
+        "cb_method": cb_method,
         "lookback_study": [{k: v for k, v in r.items() if k != "sweep"} for r in study],
         "lead_days": float(lead_days),
         "space_weather": sw_params,
@@ -199,8 +202,9 @@ def backtest_flow(histories: str | None = None, out: str | None = None, scenario
                   n_boot: int = 100, norad_ids: list[int] | None = None, artefacts: str | None = None,
                   figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
                   discos: str | None = None, compare_cb_sources: bool = False,
-                  refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
+                  refresh: list[str] | None = None, solar_forecast: str = "default",
+                  cb_method: str = DEFAULT_CB_METHOD) -> dict:
     """Backtest flow (Prefect): see :func:`backtest`."""
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,
                     lookback_days, lead_days, n_boot, norad_ids, artefacts, figures, lookback_study,
-                    cb_source, discos, compare_cb_sources, refresh, solar_forecast)
+                    cb_source, discos, compare_cb_sources, refresh, solar_forecast, cb_method)

@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from flows.runtime import choose_batch_size
+from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
 from leonid_core.store.keys import file_fingerprint
 from tasks import backtest_tasks as bt
 
@@ -126,7 +127,7 @@ def cb_stage(executor, store, counter, ingested: dict[int, dict], lead_days: flo
 def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario: str, dispersion: float,
                     cases: int, lookback_days: float = 30.0, sw_params: dict | None = None,
                     catalog_cb: dict[int, float] | None = None, cb_source: str = "tle",
-                    solar_forecast: str = "default") -> dict[int, str]:
+                    solar_forecast: str = "default", cb_method: str = DEFAULT_CB_METHOD) -> dict[int, str]:
     """One propagate artefact per object -> {norad_id: propagate key}. The predictive scenario's
     key carries the resolved solar-cycle forecast method (``default`` -> its name).
 
@@ -136,7 +137,7 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
     """
     sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params())
     params = {"scenario": scenario, "dispersion": float(dispersion), "cases": int(cases),
-              "lookback_days": float(lookback_days), **sw_key}
+              "lookback_days": float(lookback_days), "cb_method": str(cb_method), **sw_key}
     if scenario == "predictive":
         from leonid_core.spaceweather.forecast_methods import resolve_method
 

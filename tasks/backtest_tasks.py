@@ -137,7 +137,8 @@ def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict
                          _history(params["space_weather_file"]),
                          archive=default_archive() if params["scenario"] == "predictive" else None,
                          lookback_days=float(params["lookback_days"]), cb=cb,
-                         solar_forecast=params.get("solar_forecast", "msfc"))  # only predictive keys carry it
+                         solar_forecast=params.get("solar_forecast", "msfc"),  # only predictive keys carry it
+                         cb_method=params["cb_method"])
     return {"predictions": out.predictions.assign(cb_source=cb_source),
             "cb": {**out.cb.to_dict(), "cb_source": cb_source, "space_weather": out.space_weather}}
 

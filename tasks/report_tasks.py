@@ -136,7 +136,8 @@ def _figures(store, out: Path, name: str, best: dict, sweep: list[dict], cb_sour
 
 def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str, dispersion: float, cases: int,
                                space_weather_file: str, out_png: Path, lookback_days: float = 30.0,
-                               catalog_cb: float | None = None, solar_forecast: str = "default") -> Path:
+                               catalog_cb: float | None = None, solar_forecast: str = "default",
+                               cb_method: str = "solar-corrected") -> Path:
     """Re-run one object's cases with the element history recorded and draw Figure 8
     (``catalog_cb`` [m^2/kg]: with that catalog C_B instead of the TLE estimate)."""
     from leonid_core.backtest.cb_source import catalog_cb_estimate
@@ -152,7 +153,7 @@ def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str,
     cb = None if catalog_cb is None else catalog_cb_estimate(catalog_cb, setup.start_mjd, str(setup.norad_id))
     p = predict_object(setup, scenario, dispersion, cases, hist, lookback_days=lookback_days, record_history=True,
                        archive=default_archive() if scenario == "predictive" else None, cb=cb,
-                       solar_forecast=solar_forecast)
+                       solar_forecast=solar_forecast, cb_method=cb_method)
     sets = setup.inst_to_truth.sets
     sets = sets[sets["epoch_mjd"] >= setup.start_mjd - 30]
     t0, t1 = setup.start_mjd - 5, setup.truth_mjd + 60

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
+
 #: the whitepaper's CvM-calibrated dispersions (used when --dispersion is 'auto')
 WHITEPAPER_DISPERSION = {"perfect": 0.08, "historical": 0.25, "predictive": 0.10}
 SCENARIO_CHOICES = ("perfect", "historical", "predictive", "all")
@@ -35,6 +37,10 @@ def register(sub) -> None:
     p.add_argument("--cases", type=int, default=20, help="dispersed cases per object (default 20)")
     p.add_argument("--predictive-cases", type=int, default=100,
                    help="dispersed cases for the predictive scenario (default 100, as the whitepaper)")
+    p.add_argument("--cb-method", default=DEFAULT_CB_METHOD, choices=CB_METHODS,
+                   help="C_B estimation and propagation: 'solar-corrected' (default: NRLMSISE-00 with the "
+                        "solar-activity density correction of leonid_core.drag.solar_correction, in both) or "
+                        "'seed' (the whitepaper's method, NRLMSISE-00 alone)")
     p.add_argument("--lookback-days", type=float, default=30.0,
                    help="C_B lookback before the start for historical/predictive (default 30)")
     p.add_argument("--lookback-study", default=None, metavar="DAYS",
@@ -107,7 +113,8 @@ def run(args) -> int:
                   cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
                   compare_cb_sources=bool(args.compare_cb_sources), solar_forecast=args.solar_forecast,
                   predictive_cases=args.predictive_cases, lookback_days=args.lookback_days,
-                  n_boot=args.n_boot, norad_ids=ids, artefacts=args.artefacts, refresh=refresh_stages(args),
+                  n_boot=args.n_boot, norad_ids=ids, cb_method=args.cb_method, artefacts=args.artefacts,
+                  refresh=refresh_stages(args),
                   figures=not args.no_figures,
                   lookback_study=[float(x) for x in args.lookback_study.split(",")] if args.lookback_study else None)
     summaries = []

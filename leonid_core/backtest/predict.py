@@ -8,6 +8,11 @@ Scenarios (the whitepaper's three validation steps)
 ``predictive``  C_B as ``historical``; space weather from the MSFC issue published by the
                 start date, dispersed per case by ``k ~ N(0, 1)`` multiples of its sigma.
 
+C_B methods (``cb_method``): ``solar-corrected`` (default) estimates C_B and propagates
+against NRLMSISE-00 times the solar-activity density correction of
+:mod:`leonid_core.drag.solar_correction`, driven by the scenario's own space weather
+(observed, or the forecast); ``seed`` is the whitepaper's method (NRLMSISE-00 alone).
+
 Object preparation (scenario-independent, :func:`prepare_object`)
 -----------------------------------------------------------------
 1. TLE filters 6-8 of the whitepaper on the object's history (orbit regime at the
@@ -37,6 +42,7 @@ import pandas as pd
 from leonid_core.catalog.satcat import apply_tle_filters
 from leonid_core.drag.estimation import InstantaneousCb, instantaneous_cb
 from leonid_core.drag.filtering import REASON_MANOEUVRE, CbEstimate, estimate_cb, flag_pairs
+from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD, SolarDensityCorrection, corrected_pairs, correction_for
 from leonid_core.constants import DEORBIT_ALTITUDE_KM
 from leonid_core.backtest.dispersion import DispersedCases, sample_cases
 from leonid_core.dynamics.propagator import STATUS_DEORBITED, MeanElements, PropagationResult, propagate
@@ -185,12 +191,19 @@ def prepare_object(
     return setup
 
 
-def cb_for_scenario(setup: ObjectSetup, scenario: str, lookback_days: float = DEFAULT_LOOKBACK_DAYS) -> CbEstimate:
-    """The C_B estimate a scenario uses (raises ObjectExcluded if it does not converge)."""
+def cb_for_scenario(setup: ObjectSetup, scenario: str, lookback_days: float = DEFAULT_LOOKBACK_DAYS,
+                    correction: SolarDensityCorrection | None = None, space_weather=None) -> CbEstimate:
+    """The C_B estimate a scenario uses (raises ObjectExcluded if it does not converge).
+
+    ``correction``: estimate against the corrected density (its pair factors from the
+    observed ``space_weather`` the pairs were computed with); None = the seed method."""
+    def inst(i):
+        return i if correction is None else corrected_pairs(i, correction, space_weather)
+
     if scenario == "perfect":
-        est = estimate_cb(setup.inst_to_truth, at_mjd=setup.truth_mjd, lookback_days=setup.remaining_days)
+        est = estimate_cb(inst(setup.inst_to_truth), at_mjd=setup.truth_mjd, lookback_days=setup.remaining_days)
     elif scenario in ("historical", "predictive"):
-        est = estimate_cb(setup.inst_to_start, at_mjd=setup.start_mjd, lookback_days=lookback_days)
+        est = estimate_cb(inst(setup.inst_to_start), at_mjd=setup.start_mjd, lookback_days=lookback_days)
     else:
         raise ValueError(f"unknown scenario {scenario!r}; expected one of {SCENARIOS}")
     if not est.converged:
@@ -208,6 +221,7 @@ def run_cases(
     max_duration_days: float | None = None,
     threshold_km: float = DEORBIT_ALTITUDE_KM,
     record_history: bool = False,
+    correction: SolarDensityCorrection | None = None,
 ) -> tuple[pd.DataFrame, PropagationResult]:
     """Propagate all cases of one object in one batched call -> predictions rows."""
     max_days = (DEFAULT_MAX_DURATION_FACTOR * setup.remaining_days
@@ -217,7 +231,7 @@ def run_cases(
         setup.elements, setup.start_mjd, cb.cb_m2_per_kg, space_weather,
         scale=cases.scale, case=np.arange(cases.n_cases) if per_case_sw else None,
         max_days=max_days, threshold_km=threshold_km, stop_at_coverage_end=True,
-        record_history=record_history,
+        record_history=record_history, density_factor=correction,
     )
     n = cases.n_cases
     deorbited = res.status == STATUS_DEORBITED
@@ -290,6 +304,8 @@ def predict_object(
     record_history: bool = False,
     cb: CbEstimate | None = None,
     solar_forecast: str = "default",
+    cb_method: str = DEFAULT_CB_METHOD,
+    coefficients=None,
 ) -> ObjectPrediction:
     """C_B for the scenario, the dispersed cases, the scenario's space weather, propagation.
 
@@ -298,17 +314,24 @@ def predict_object(
 
     ``cb``: a C_B from elsewhere (e.g. a catalog, :func:`leonid_core.backtest.cb_source.catalog_cb_estimate`)
     used instead of the scenario's estimate from the element sets.
+    ``cb_method``: ``solar-corrected`` (default) or ``seed``; ``coefficients`` override the
+    correction's fitted defaults (out-of-sample studies fit them on training objects). The
+    correction also applies in propagation when ``cb`` is given.
     """
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+
+    correction = correction_for(cb_method, coefficients)
     if cb is None:
-        cb = cb_for_scenario(setup, scenario, lookback_days)
+        cb = cb_for_scenario(setup, scenario, lookback_days, correction,
+                             None if correction is None else HistoricalSpaceWeather(history))
     cases = sample_cases(setup.norad_id, scenario, n_dispersed, dispersion)  # case 0 nominal
     try:
         sw = scenario_space_weather(scenario, history, setup.start_mjd, cases.flux_k, archive, solar_forecast)
     except ValueError as exc:
         raise ObjectExcluded(setup.norad_id, str(exc)) from None
     try:
-        df, res = run_cases(setup, cb, sw, cases, scenario=scenario,
-                            max_duration_days=max_duration_days, record_history=record_history)
+        df, res = run_cases(setup, cb, sw, cases, scenario=scenario, max_duration_days=max_duration_days,
+                            record_history=record_history, correction=correction)
     except SpaceWeatherCoverageError as exc:
         raise ObjectExcluded(setup.norad_id, f"space weather: {exc}") from None
     return ObjectPrediction(predictions=df, cb=cb, result=res, space_weather=sw.description)
