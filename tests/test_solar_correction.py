@@ -183,6 +183,7 @@ def test_no_information_after_the_start_is_used(sample_setup):
 
     from leonid_core.backtest.predict import ObjectExcluded, predict_object
     from leonid_core.drag.estimation import instantaneous_cb
+    from leonid_core.io.msfc_files import default_archive
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     setup, table, hist = sample_setup
@@ -197,8 +198,9 @@ def test_no_information_after_the_start_is_used(sample_setup):
     hist_m = dataclasses.replace(hist, f107_obs=np.where(hist.mjd > setup.start_mjd + 41, 300.0, hist.f107_obs))
     for method in ("seed", "solar-corrected"):
         for scenario, h2 in (("historical", hist), ("predictive", hist_m)):
-            a = predict_object(setup, scenario, 0.2, 4, hist, cb_method=method).predictions
-            b = predict_object(mutated, scenario, 0.2, 4, h2, cb_method=method).predictions
+            arch = default_archive() if scenario == "predictive" else None
+            a = predict_object(setup, scenario, 0.2, 4, hist, cb_method=method, archive=arch).predictions
+            b = predict_object(mutated, scenario, 0.2, 4, h2, cb_method=method, archive=arch).predictions
             np.testing.assert_array_equal(a["predicted_mjd"], b["predicted_mjd"])
             assert a["cb_m2_per_kg"].iat[0] == b["cb_m2_per_kg"].iat[0]
     # the mutation is real: the perfect scenario (which reads the final year) cannot use it
