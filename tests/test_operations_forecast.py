@@ -97,3 +97,20 @@ def test_progress_goes_to_stderr_after_the_date_and_quiet_silences_it(capsys, tm
     main(["forecast", "--at", "2026-12-01", "--no-prefect", "--quiet"])
     err = _without_stale_handler_errors(capsys.readouterr().err)
     assert "6/6" not in err and "no object forecast" in err
+
+
+@pytest.mark.slow
+def test_forecast_report_is_a_prefect_markdown_artifact(tmp_path, prefect_api):
+    from prefect.client.orchestration import get_client
+    from prefect.client.schemas.filters import ArtifactFilter, ArtifactFilterKey
+
+    from flows import runtime
+    from flows.forecast import forecast, forecast_flow
+
+    params = {"histories": str(SAMPLE), "norad_ids": [41459], "at": "2024-01-01", "cases": 3,
+              "artefacts": str(tmp_path / "art"), "out": str(tmp_path / "out")}
+    s = runtime.run_flow(forecast_flow, params, impl=forecast, runner="thread", n_workers=1)
+    assert [f["norad_id"] for f in s["forecasts"]] == [41459]
+    with get_client(sync_client=True) as client:
+        arts = client.read_artifacts(artifact_filter=ArtifactFilter(key=ArtifactFilterKey(any_=["forecast-report"])))
+    assert arts and "# Deorbit forecast at 2024-01-01" in str(arts[0].data) and "41459" in str(arts[0].data)
