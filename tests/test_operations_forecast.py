@@ -114,3 +114,33 @@ def test_forecast_report_is_a_prefect_markdown_artifact(tmp_path, prefect_api):
     with get_client(sync_client=True) as client:
         arts = client.read_artifacts(artifact_filter=ArtifactFilter(key=ArtifactFilterKey(any_=["forecast-report"])))
     assert arts and "# Deorbit forecast at 2024-01-01" in str(arts[0].data) and "41459" in str(arts[0].data)
+
+
+def test_space_track_history_fills_the_cache_when_credentials_are_configured(capsys, offline, monkeypatch):
+    """CelesTrak away, Space-Track configured: its gp_history of the last 60 days lands in the
+    cached histories (the client replaced by one serving a real history), and the forecast runs."""
+    from leonid_core.elements.history import parse_history_file
+    from leonid_core.io import spacetrack
+
+    calls = []
+
+    class FakeSource:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def gp_history(self, ids, *, epoch_range, fmt):
+            calls.append((list(ids), epoch_range, fmt))
+            return parse_history_file(SAMPLE / "histories" / "41459.tle", "3le", expected_norad_id=41459)
+
+    monkeypatch.setenv("SPACETRACK_USERNAME", "user@example.org")
+    monkeypatch.setenv("SPACETRACK_PASSWORD", "not-a-real-password")
+    monkeypatch.setattr(spacetrack, "SpaceTrackSource", FakeSource)
+    rc = main(["forecast", "--norad-ids", "41459", "--at", "2024-01-01", "--cases", "3", "--no-prefect"])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    assert calls and calls[0][0] == [41459] and (calls[0][1][1] - calls[0][1][0]).days == 60
+    assert (offline / "watch_histories" / "histories" / "41459.tle").read_text().count("\n1 ") > 100
+    assert "not-a-real-password" not in out.out + out.err

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 
+#: exclusions listed on the terminal (all of them are in forecast.json)
+MAX_LISTED = 10
+
+
 def register(sub) -> None:
     from flows.runtime import add_runtime_arguments
 
@@ -93,8 +97,12 @@ def run(args) -> int:
         for w in f["warnings"]:
             if w not in warned:
                 print(f"warning: {f['norad_id']}: {w}")
-    for e in s.get("excluded", []):
+    excluded = s.get("excluded", [])
+    for e in excluded[:MAX_LISTED]:
         print(f"  not forecast: {e['item']}: {e['reason']}")
+    if len(excluded) > MAX_LISTED:
+        where = f" (all in {s['report']['json']})" if s.get("report") else " (all with --json or --out)"
+        print(f"  ... and {len(excluded) - MAX_LISTED} more not forecast{where}")
     if s.get("report"):
         print(f"report: {s['report']['markdown']}")
     return 0

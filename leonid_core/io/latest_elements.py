@@ -49,14 +49,15 @@ def fetch_latest_element_sets(norad_ids, root: Path, *, history_days: float = 60
     notes = notes if notes is not None else []
     ids = sorted({int(i) for i in norad_ids})
     (root / "histories").mkdir(parents=True, exist_ok=True)
-    got: set[int] = set()
+    offline = None
     try:
         table, report = fetch_gp_many(ids, fmt="tle")
-        got |= _append(root, table)
+        _append(root, table)
         for p in report.object_problems:
             notes.append(f"CelesTrak: {p}")
     except CelesTrakError as exc:
-        notes.append(f"offline: CelesTrak unreachable ({exc}); using the cached element sets in {root}")
+        offline = f"offline: CelesTrak unreachable ({exc})"
+        notes.append(f"{offline}; using the cached element sets in {root}")
     try:
         from leonid_core.io.spacetrack import SpaceTrackCredentialsError, SpaceTrackSource, credentials_from_env
 
@@ -68,16 +69,20 @@ def fetch_latest_element_sets(norad_ids, root: Path, *, history_days: float = 60
         try:
             with SpaceTrackSource() as st:
                 table, _ = st.gp_history(ids, epoch_range=(end - dt.timedelta(days=history_days), end), fmt="json")
-            got |= _append(root, table)
+            _append(root, table)
         except Exception as exc:  # noqa: BLE001 - network/auth failures of the client: reported, cache used
             notes.append(f"Space-Track unreachable ({type(exc).__name__}: {exc}); using the cached element sets")
     have = [i for i in ids if (root / "histories" / f"{i}.tle").exists()]
     if not have:
+        why = offline if offline else (notes[0] if notes else "nothing fetched")
         raise LatestElementsUnavailable(
-            "no element sets for the requested objects: " + (notes[0] if notes else "nothing fetched")
-            + "; give --histories DIR with local element-set histories")
-    pd.DataFrame([{"norad_id": i, "decay_date": None, "format": "3le", "source": f"latest element sets {dt.date.today()}"}
-                  for i in have]).to_csv(root / "index.csv", index=False)
+            f"no element sets for the {len(ids)} requested object(s): {why}, and none cached in {root}; "
+            "give --histories DIR with local element-set histories")
+    from leonid_core.io.atomic import atomic_write_text
+
+    index = pd.DataFrame([{"norad_id": i, "decay_date": None, "format": "3le",
+                           "source": f"latest element sets {dt.date.today()}"} for i in have])
+    atomic_write_text(root / "index.csv", index.to_csv(index=False))
     missing = sorted(set(ids) - set(have))
     if missing:
         notes.append(f"{len(missing)} object(s) without any element set: {missing[:10]}{' ...' if len(missing) > 10 else ''}")
