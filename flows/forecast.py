@@ -52,7 +52,8 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     at = at or default_at()
     at_mjd = float(to_mjd(at.rstrip("Z")))
     ingested = stages.ingest_stage(executor, store, counter, histories, ids or None)
-    sw_key, sw_in = bt.split_sw(bt.space_weather_params(space_weather_file))
+    sw_key, sw_in = bt.split_sw(bt.space_weather_params(space_weather_file), store)
+    sw_in = {**sw_in, **bt.msfc_inputs(store)}
     catalog, discos_summary = None, None
     if check_cb_source(cb_source) != "tle":
         catalog, discos_summary = stages.discos_cb_stage(counter, {n: v["key"] for n, v in ingested.items()}, discos,

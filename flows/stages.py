@@ -67,6 +67,7 @@ def ingest_stage(executor, store, counter, histories: str | None, norad_ids=None
     every object problem it reports (missing file, unknown format, ...) is an exclusion.
     """
     from leonid_core.io.tle_store import resolve_histories_dir
+    from leonid_core.store.inputs import publish_input
     from leonid_core.backtest.truth import decay_date_to_mjd
 
     root = (Path(histories) if histories else embedded_sample_dir()).resolve()
@@ -82,7 +83,7 @@ def ingest_stage(executor, store, counter, histories: str | None, norad_ids=None
         described[e.norad_id] = {c: _text(by_id[c].get(e.norad_id)) for c in ("object_name", "object_type")
                                  if c in by_id}
         items.append({"params": {"norad_id": e.norad_id, "format": e.fmt, "sha": file_fingerprint(e.path)},
-                      "inputs": {"path": str(e.path)}, "item": str(e.norad_id)})
+                      "inputs": {"path": publish_input(store, e.path)}, "item": str(e.norad_id)})
     res = executor.map_steps(bt.ingest_object, store, items, batch_size=_batch(executor, "ingest", len(items)),
                              counter=counter, progress_key="ingest-progress")
     paths = {int(i["item"]): i["inputs"]["path"] for i in items}
@@ -115,7 +116,7 @@ def discos_cb_stage(counter, cb_keys: dict[int, str], discos: str | None, stage:
 def cb_stage(executor, store, counter, ingested: dict[int, dict], lead_days: float = 365.0,
              sw_params: dict | None = None) -> dict[int, str]:
     """One cb (set-up) artefact per ingested object -> {norad_id: cb key}."""
-    sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params())
+    sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params(), store)
     items = [{"params": {"norad_id": nid, "decay_mjd": v["decay_mjd"], "lead_days": float(lead_days), **sw_key},
               "inputs": sw_in, "upstream": {"ingest": v["key"]}, "item": str(nid)}
              for nid, v in sorted(ingested.items())]
@@ -135,7 +136,9 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
     ({norad_id: C_B [m^2/kg]}), each with its catalog C_B in its key (the caller reports the
     objects without one); the TLE keys stay as they were.
     """
-    sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params())
+    sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params(), store)
+    if scenario == "predictive":
+        sw_in = {**sw_in, **bt.msfc_inputs(store)}
     params = {"scenario": scenario, "dispersion": float(dispersion), "cases": int(cases),
               "lookback_days": float(lookback_days), "cb_method": str(cb_method), **sw_key}
     if scenario == "predictive":

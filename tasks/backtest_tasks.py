@@ -42,10 +42,29 @@ SCORE_VERSION = code_version("leonid_core.backtest.report")
 
 # --------------------------------------------------------------------------- inputs
 @lru_cache(maxsize=4)
-def _history(path: str):
+def _history(ref: str):
+    """The space-weather history of a file path or of an input published to the store."""
     from leonid_core.spaceweather.celestrak_format import load_space_weather
+    from leonid_core.store.inputs import local_input
 
-    return load_space_weather(path)
+    return load_space_weather(local_input(ref))
+
+
+def msfc_archive(params: dict):
+    """The MSFC archive for a task: the folders published with it (``params["msfc_archive"]``,
+    remote stores) or this machine's default archive."""
+    from leonid_core.io.msfc_files import default_archive
+
+    refs = params.get("msfc_archive")
+    return _published_archive(tuple(refs)) if refs else default_archive()
+
+
+@lru_cache(maxsize=2)
+def _published_archive(refs: tuple[str, ...]):
+    from leonid_core.io.msfc_files import load_archive
+    from leonid_core.store.inputs import local_input
+
+    return load_archive([local_input(r) for r in refs])
 
 
 def space_weather_params(path: Path | str | None = None) -> dict:
@@ -57,9 +76,29 @@ def space_weather_params(path: Path | str | None = None) -> dict:
     return {"space_weather_file": str(path.resolve()), "space_weather_sha": file_fingerprint(path)}
 
 
-def split_sw(sw: dict) -> tuple[dict, dict]:
-    """(key params, non-key inputs) of :func:`space_weather_params`."""
-    return {"space_weather_sha": sw["space_weather_sha"]}, {"space_weather_file": sw["space_weather_file"]}
+def split_sw(sw: dict, store: ArtefactStore | None = None) -> tuple[dict, dict]:
+    """(key params, non-key inputs) of :func:`space_weather_params`; with a remote ``store``
+    the file is published to it and the input is its URL (workers share no filesystem)."""
+    ref = sw["space_weather_file"]
+    if store is not None and not store.local:
+        from leonid_core.store.inputs import publish_input
+
+        ref = publish_input(store, ref)
+    return {"space_weather_sha": sw["space_weather_sha"]}, {"space_weather_file": ref}
+
+
+def msfc_inputs(store: ArtefactStore) -> dict:
+    """Non-key inputs for steps that read the MSFC archive: none for a local store (workers use
+    their default archive); for a remote store the archive folders published to it."""
+    if store.local:
+        return {}
+    from leonid_core.io.cache import resolve_cache_dir
+    from leonid_core.io.msfc_files import packaged_archive_dir
+    from leonid_core.store.inputs import publish_dir
+
+    cache = resolve_cache_dir("msfc")
+    dirs = [packaged_archive_dir()] + ([cache] if cache.is_dir() else [])
+    return {"msfc_archive": [publish_dir(store, d) for d in dirs]}
 
 
 # --------------------------------------------------------------------------- stages
@@ -86,10 +125,11 @@ def excluding(norad_id: int, what: str) -> Iterator[None]:
 def ingest_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Parse one history file (params: norad_id, format, sha of the content; input: path)."""
     from leonid_core.elements.history import parse_history_file
+    from leonid_core.store.inputs import local_input
 
     nid = int(params["norad_id"])
     with excluding(nid, "ingest"):
-        df, report = parse_history_file(params["path"], params["format"], expected_norad_id=nid)
+        df, report = parse_history_file(local_input(params["path"]), params["format"], expected_norad_id=nid)
     if len(df) == 0:
         raise ObjectExcluded(nid, f"no valid element sets in {params['path']} ({report.summary(5)})")
     return {"tle": df, "report": report.to_dict(max_entries=200)}
@@ -126,8 +166,6 @@ def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict
     C_B ``params["catalog_cb_m2_per_kg"]`` instead of the TLE estimate (part of the key)."""
     from leonid_core.backtest.cb_source import DEFAULT_CB_SOURCE, catalog_cb_estimate, check_cb_source
     from leonid_core.backtest.predict import predict_object
-    from leonid_core.io.msfc_files import default_archive
-
     setup = load_setup(store, upstream["cb"])
     cb_source = check_cb_source(params.get("cb_source", DEFAULT_CB_SOURCE))
     cb = None
@@ -135,7 +173,7 @@ def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict
         cb = catalog_cb_estimate(params["catalog_cb_m2_per_kg"], setup.start_mjd, str(setup.norad_id), cb_source)
     out = predict_object(setup, params["scenario"], float(params["dispersion"]), int(params["cases"]),
                          _history(params["space_weather_file"]),
-                         archive=default_archive() if params["scenario"] == "predictive" else None,
+                         archive=msfc_archive(params) if params["scenario"] == "predictive" else None,
                          lookback_days=float(params["lookback_days"]), cb=cb,
                          solar_forecast=params.get("solar_forecast", "msfc"),  # only predictive keys carry it
                          cb_method=params["cb_method"])

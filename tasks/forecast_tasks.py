@@ -9,7 +9,7 @@ from leonid_core.operations.lifetime_forecast import ForecastNotPossible
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError
 from tasks.artefact_tasks import stage_task
 from leonid_core.store.code_versions import code_version
-from tasks.backtest_tasks import _history
+from tasks.backtest_tasks import _history, msfc_archive
 
 FORECAST_VERSION = code_version("leonid_core.operations.lifetime_forecast")  # and every leonid_core module it imports
 
@@ -18,7 +18,6 @@ FORECAST_VERSION = code_version("leonid_core.operations.lifetime_forecast")  # a
 def forecast_object_step(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Deorbit-date distribution of one object at ``params['at_mjd']`` (upstream: ingest);
     ``cb_source``/``catalog_cb_m2_per_kg`` in params (absent = tle): a catalog C_B instead."""
-    from leonid_core.io.msfc_files import default_archive
     from leonid_core.operations.lifetime_forecast import AgeThresholds, forecast_object
 
     table = store.read_table("ingest", upstream["ingest"], "tle")
@@ -26,7 +25,7 @@ def forecast_object_step(store: ArtefactStore, params: dict, upstream: dict) -> 
                          space_weather_warn_days=float(params.get("space_weather_warn_days", 7.0)))
     try:
         f = forecast_object(int(params["norad_id"]), table, float(params["at_mjd"]),
-                            _history(params["space_weather_file"]), archive=default_archive(),
+                            _history(params["space_weather_file"]), archive=msfc_archive(params),
                             n_dispersed=int(params["cases"]),
                             dispersion=float(params["dispersion"]), lookback_days=params["lookback_days"],
                             catalog_cb_m2_per_kg=params.get("catalog_cb_m2_per_kg"),

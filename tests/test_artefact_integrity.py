@@ -263,3 +263,33 @@ def test_cli_backtest_on_s3_store_recomputes_damage_and_refreshes(s3_bucket, tmp
     s3 = run("o3", "--refresh", "propagate")
     assert s3["stages"]["propagate"] == {"computed": 1, "reused": 0, "recomputed_damaged": 0}
     assert s3["stages"]["cb"]["reused"] == 1 and s3["median_crps_days"] == s1["median_crps_days"]
+
+
+def test_inputs_published_to_a_remote_store_come_back_as_local_files(tmp_path, monkeypatch):
+    from leonid_core.store.inputs import local_input, publish_dir, publish_input
+
+    monkeypatch.setenv("LEONID_INPUT_CACHE", str(tmp_path / "worker-cache"))
+    src = tmp_path / "client"
+    (src / "msfc").mkdir(parents=True)
+    (src / "42775.tle").write_bytes(b"AALTO-1\n1 42775U ...\n")
+    (src / "msfc" / "apr1999f10.txt").write_text("issue a")
+    (src / "msfc" / "may1999f10.txt").write_text("issue b")
+    remote = ArtefactStore(f"memory://leonid-{uuid.uuid4().hex[:8]}/art")
+    url = publish_input(remote, src / "42775.tle")
+    assert url.startswith("memory://") and "/inputs/" in url and url.endswith("/42775.tle")
+    assert publish_input(remote, src / "42775.tle") == url  # content-addressed: published once
+    got = local_input(url)
+    assert got.read_bytes() == (src / "42775.tle").read_bytes() and str(got).startswith(str(tmp_path / "worker-cache"))
+    folder = local_input(publish_dir(remote, src / "msfc"))
+    assert sorted(p.name for p in folder.iterdir() if not p.name.startswith(".")) == ["apr1999f10.txt", "may1999f10.txt"]
+    (src / "msfc" / "may1999f10.txt").write_text("issue b, revised")
+    assert local_input(publish_dir(remote, src / "msfc")) != folder  # a changed file is a new folder
+    # a damaged object (content not matching its name) is refused, never used
+    bad = url.replace("42775.tle", "x.tle")
+    remote.fs.pipe_file(remote.fs._strip_protocol(bad), b"other")
+    with pytest.raises(ValueError, match="content hash"):
+        local_input(bad)
+    # local stores: paths pass through untouched
+    local = ArtefactStore(tmp_path / "art")
+    assert publish_input(local, src / "42775.tle") == str((src / "42775.tle").resolve())
+    assert local_input(str(src / "42775.tle")) == src / "42775.tle"
