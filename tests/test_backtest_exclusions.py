@@ -102,3 +102,31 @@ def test_backtest_completes_for_the_healthy_object_and_reports_the_excluded_one(
     assert s["excluded"][0]["norad_id"] == BAD and "not UTF-8" in s["excluded"][0]["reason"]
     pred = pd.read_parquet(tmp_path / "out" / "predictions.parquet")
     assert set(pred["norad_id"]) == {GOOD}
+
+
+def test_backtest_with_no_scorable_object_exits_1_with_a_clear_message(tmp_path, capsys):
+    """`leonid backtest` over a directory whose only object cannot be ingested: the run
+    completes, summary.json lists the exclusion, the exit status is 1 with one error line."""
+    import json
+
+    from flows.cli import main
+
+    hist = _histories(tmp_path, _not_utf8)
+    (hist / "histories" / f"{GOOD}.tle").unlink()
+    idx = pd.read_csv(hist / "index.csv")
+    idx[idx["norad_id"] == BAD].to_csv(hist / "index.csv", index=False)
+    out = tmp_path / "out"
+    rc = main(["backtest", "--histories", str(hist), "--scenario", "historical", "--dispersion", "0.1",
+               "--cases", "2", "--no-figures", "--no-prefect", "--artefacts", str(tmp_path / "art"),
+               "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "leonid backtest: error: no object could be scored (0 ingested, 0 set up, 1 excluded" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_excluded"] == 1 and summary["excluded"][0]["norad_id"] == BAD
+
+
+def test_exit_status_is_0_when_objects_were_scored():
+    from flows.commands.backtest import backtest_exit_status
+
+    assert backtest_exit_status({"table2": [{"scenario": "historical"}], "excluded": [{"norad_id": 1}]}, "o") == 0

@@ -132,7 +132,20 @@ def run(args) -> int:
         print(json.dumps(summary, indent=2, default=str))
     else:
         _print_table(summary, args.out)
-    return 0
+    return backtest_exit_status(summary, args.out)
+
+
+def backtest_exit_status(summary: dict, out: str) -> int:
+    """0 when objects were scored (exclusions are listed in the summary and the table's
+    ``excluded:`` line); 1 with a one-line error when no object could be scored."""
+    import sys
+
+    if summary.get("table2"):
+        return 0
+    print(f"leonid backtest: error: no object could be scored ({summary.get('n_objects_ingested', 0)} ingested, "
+          f"{summary.get('n_objects_set_up', 0)} set up, {len(summary.get('excluded') or [])} excluded; "
+          f"reasons in {Path(out) / 'summary.json'})", file=sys.stderr)
+    return 1
 
 
 def _run(args, params: dict) -> dict:
