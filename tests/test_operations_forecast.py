@@ -58,6 +58,17 @@ def test_forecast_at_a_date_reports_ages_probabilities_and_writes_the_report(cap
     assert "# Deorbit forecast at 2024-01-01" in md and "forecast_deorbit_dates.png" in md and "41459" in md
     assert (out / "forecast_deorbit_dates.png").stat().st_size > 10_000
     assert json.loads((out / "forecast.json").read_text())["forecasts"][0]["norad_id"] == 41459
+    # the default solar-cycle forecast is the anchored one (the seed's MSFC issue one flag away)
+    assert inp["solar_forecast"] == "anchored" and inp["anchored_forecast"].startswith("anchored forecast at")
+    assert "nov2023" in inp["anchored_forecast"]
+
+
+def test_forecast_with_the_msfc_issue_as_published(capsys):
+    rc = main(["forecast", "--histories", str(SAMPLE), "--norad-ids", "41459", "--at", "2024-01-01",
+               "--cases", "4", "--no-prefect", "--json", "--solar-forecast", "msfc"])
+    assert rc == 0
+    inp = json.loads(capsys.readouterr().out)["forecasts"][0]["inputs"]
+    assert inp["solar_forecast"] == "msfc" and "anchored_forecast" not in inp
 
 
 def test_forecast_of_objects_no_longer_flying_is_one_clear_message(capsys):

@@ -35,6 +35,9 @@ def register(sub) -> None:
                    help="warn when observed space weather ends more than this before the date (default 7)")
     p.add_argument("--space-weather-file", default=None, help="observed space-weather file (default: newest packaged "
                    "or downloaded)")
+    p.add_argument("--solar-forecast", default="default", choices=("msfc", "anchored", "default"),
+                   help="solar-cycle forecast: msfc (NASA MSFC issue as published), anchored (MSFC anchored to the "
+                        "observed recent level), default (= anchored)")
     p.add_argument("--out", default=None, metavar="OUTDIR",
                    help="write forecast.json, forecast.md and the deorbit-date figure to OUTDIR")
     p.add_argument("--json", action="store_true")
@@ -65,6 +68,7 @@ def run(args) -> int:
                   dispersion=args.dispersion, lookback_days=args.lookback_days or None, out=args.out,
                   artefacts=args.artefacts, refresh=refresh_stages(args), tle_warn_days=args.tle_warn_days,
                   space_weather_warn_days=args.space_weather_warn_days, space_weather_file=args.space_weather_file,
+                  solar_forecast=args.solar_forecast,
                   cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
                   norad_ids=[int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None)
     s = run_flow(forecast_flow, params, impl=forecast, no_prefect=args.no_prefect, runner=args.runner,

@@ -3,9 +3,12 @@
 latest element set at or before ``at`` -> C_B from the element sets up to ``at`` (all data
 by default, or the ``lookback_days`` window ending at the latest element set; only pairs the
 observed space weather covers: pairs after its last observed day are counted and skipped) ->
-space weather: observed to its last observed day, then the MSFC forecast issue published by
-the element-set epoch joined to those observations (the gap between the last observed day
-and the element set is stated, and beyond the issue the phase-continued climatology) ->
+space weather: observed to its last observed day, then the solar-cycle forecast of method
+``solar_forecast`` (:mod:`leonid_core.spaceweather.forecast_methods`; ``default`` = anchored:
+the MSFC issue published by the element-set epoch anchored to the observed recent level,
+:mod:`leonid_core.spaceweather.anchored`; ``msfc``: that issue as published) joined to those
+observations (the gap between the last observed day and the element set is stated, and
+beyond the issue the phase-continued climatology) ->
 ``n`` dispersed cases (drag scale and flux multiple, as the predictive backtest) -> the
 distribution of the epoch the mean SMA altitude falls below 300 km.
 
@@ -125,12 +128,13 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
                     n_dispersed: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
                     max_days: float = 26 * DAYS_PER_YEAR, ages: AgeThresholds = AgeThresholds(),
                     source_file: str | None = None, catalog_cb_m2_per_kg: float | None = None,
-                    cb_source: str = "tle") -> LifetimeForecast:
+                    cb_source: str = "tle", solar_forecast: str = "default") -> LifetimeForecast:
     """See the module docstring. Raises :class:`ForecastNotPossible` with the reason.
 
     ``catalog_cb_m2_per_kg`` (with ``cb_source``, e.g. ``discos``): propagate with this catalog
     C_B instead of the estimate from the element sets (sigma unknown)."""
     from leonid_core.io.msfc_files import default_archive
+    from leonid_core.spaceweather.forecast_methods import resolve_method
     from leonid_core.spaceweather.msfc import select_issue
     from leonid_core.spaceweather.solar_forecast import ForecastSpaceWeather
 
@@ -177,8 +181,19 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
     if n_skipped:
         warnings.append(f"{n_skipped} element set(s) after the last observed space-weather day not used for C_B")
 
+    method = resolve_method(solar_forecast)
+    forecast_issue, anchored = issue, None
+    if method == "anchored":
+        from leonid_core.spaceweather.anchored import anchored_forecast
+
+        try:
+            anchored = anchored_forecast(archive, history, start, max_anchor_age_months=None)
+        except ValueError as exc:  # e.g. the last 3 complete observed months are older than the issue's rows
+            raise ForecastNotPossible(f"object {norad_id}: anchored solar-cycle forecast not possible: {exc} "
+                                      "(--solar-forecast msfc uses the MSFC issue as published)") from None
+        forecast_issue = anchored.issue
     cases = sample_cases(norad_id, "predictive", n_dispersed, dispersion)
-    sw = ForecastSpaceWeather(history, issue, start, cases.flux_k, max_obs_gap_days=np.inf,
+    sw = ForecastSpaceWeather(history, forecast_issue, start, cases.flux_k, max_obs_gap_days=np.inf,
                               max_issue_age_days=None)
     res = propagate(mean_elements_from_row(row), start, cb.cb_m2_per_kg, sw, scale=cases.scale,
                     case=np.arange(cases.n_cases), max_days=max_days)
@@ -192,8 +207,10 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
         "space_weather_file": str(history.source).split(" ")[0], "space_weather_last_observed": mjd_to_iso(t_obs)[:10],
         "space_weather_age_days": sw_age, "forecast_gap_days": max(sw_gap, 0.0),
         "msfc_issue": issue.name, "msfc_issue_published": mjd_to_iso(issue.published_mjd())[:10],
-        "msfc_issue_age_days": issue_age, "dispersion": float(dispersion),
+        "msfc_issue_age_days": issue_age, "dispersion": float(dispersion), "solar_forecast": method,
     }
+    if anchored is not None:
+        inputs["anchored_forecast"] = anchored.describe()
     return LifetimeForecast(int(norad_id), float(at_mjd), start, float(cb.cb_m2_per_kg),
                             float(cb.cb_sigma_m2_per_kg), d, cases.scale, cases.flux_k, sw.description,
                             float(max_days), "tle" if catalog_cb_m2_per_kg is None else cb_source, inputs, warnings)

@@ -142,24 +142,24 @@ def observed_monthly(history, before_mjd: float | None = None) -> ObservedMonthl
     return ObservedMonthly(months, monthly, smoothed, float(day_end[use].max()))
 
 
-def anchor_month(obs: ObservedMonthly, at_mjd: float, n_months: int = N_ANCHOR_MONTHS) -> np.datetime64:
+def anchor_month(obs: ObservedMonthly, at_mjd: float, n_months: int = N_ANCHOR_MONTHS,
+                 max_age_months: int | None = MAX_ANCHOR_AGE_MONTHS) -> np.datetime64:
     """The last month that ended by ``at_mjd`` with it and its ``n_months - 1`` predecessors all
-    completely observed; SpaceWeatherCoverageError if that is more than
-    ``MAX_ANCHOR_AGE_MONTHS`` before the month of ``at_mjd``."""
+    completely observed; SpaceWeatherCoverageError if that is more than ``max_age_months``
+    before the month of ``at_mjd`` (None: any age -- the operational forecast, which reports
+    the age of the observations itself; the correction then enters at its decayed weight)."""
     latest = _month_of(at_mjd) - 1  # the month ending at or before the 1st of at's month
+    limit = np.inf if max_age_months is None else max_age_months - 1
     i_hi = min(obs.index(latest), obs.months.size - 1)
     for i in range(i_hi, -1, -1):
+        if int((latest - obs.months[i]).astype(int)) > limit:
+            break
         lo = i - n_months + 1
         if lo >= 0 and np.all(np.isfinite(obs.monthly_sfu[lo:i + 1])):
-            m = obs.months[i]
-            if latest - m > MAX_ANCHOR_AGE_MONTHS - 1:
-                break
-            return m
-        if latest - obs.months[i] > MAX_ANCHOR_AGE_MONTHS - 1:
-            break
+            return obs.months[i]
     raise SpaceWeatherCoverageError(
         f"anchored solar forecast at {mjd_to_iso(at_mjd)[:10]}: no {n_months} completely observed months "
-        f"ending within {MAX_ANCHOR_AGE_MONTHS} months before {_month_of(at_mjd)} "
+        f"ending within {max_age_months} months before {_month_of(at_mjd)} "
         f"(observations end {mjd_to_iso(obs.through_mjd)[:10]})"
     )
 
@@ -395,16 +395,19 @@ def archive_until(archive: MsfcArchive, at_mjd: float, rule: str = "next-month")
     return tuple(i for i, p in zip(archive.issues, np.atleast_1d(pub)) if p <= at_mjd)
 
 
-def anchored_forecast(archive: MsfcArchive, history, at_mjd: float, rule: str = "next-month") -> AnchoredForecast:
+def anchored_forecast(archive: MsfcArchive, history, at_mjd: float, rule: str = "next-month",
+                      max_anchor_age_months: int | None = MAX_ANCHOR_AGE_MONTHS) -> AnchoredForecast:
     """The anchored forecast that could have been made at ``at_mjd`` (UTC MJD): the history and
-    the archive are cut at that instant before anything else is computed."""
+    the archive are cut at that instant before anything else is computed. The anchor months
+    must end within ``max_anchor_age_months`` of ``at_mjd`` (:func:`anchor_month`) and lie
+    within the issue's rows (its first row is its month - 6)."""
     at_mjd = float(at_mjd)
     issues = archive_until(archive, at_mjd, rule)
     if not issues:
         raise ValueError(f"anchored solar forecast: no MSFC issue was published by {mjd_to_iso(at_mjd)}")
     obs = observed_monthly(history, before_mjd=at_mjd)
     base = select_issue(MsfcArchive(issues=issues), at_mjd, rule=rule)
-    m_a = anchor_month(obs, at_mjd)
+    m_a = anchor_month(obs, at_mjd, max_age_months=max_anchor_age_months)
     dep = departure_sfu(base, obs, m_a)
     fit = fit_anchored(build_table(issues, obs, rule), at_mjd)
     return AnchoredForecast(correct_issue(base, obs, dep, m_a, fit), base, at_mjd, dep, m_a, fit)
