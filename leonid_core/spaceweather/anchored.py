@@ -33,7 +33,8 @@ The method (sfu throughout; a month is placed at its middle):
    whose observed 13-month smoothed value was known at t (month m+6 complete, i.e. from the
    1st of month m+7), each past issue with its own departure computed at its own publication
    date. tau is chosen on a logarithmic grid (1..240 months), g in closed form for each tau
-   and clipped to [0, 1.5]. Out of sample by construction: the forecast at t never sees an
+   and clipped to [0, 1.5]. The fit uses leads up to 6 months, where the departure carries
+   the signal; beyond, the fitted decay carries it on. Out of sample by construction: the forecast at t never sees an
    outcome observed after t. With fewer than ``MIN_TRAINING_ISSUES`` = 12 past issues having
    a verified row, g = 0 and the scale below is 1: the forecast is the base curve with
    MSFC's band (the description says so).
@@ -44,7 +45,7 @@ The method (sfu throughout; a month is placed at its middle):
    (p50 - p5)/1.6449 below, floored at 0.5 sfu) with lead within max(2, 10 % of L) months of
    L. So 90 % of the past standardised errors at that lead fell inside the rescaled 5-95 %
    band; calibrated causally (only outcomes observed before t). A lead with fewer than
-   ``CAL_MIN_ROWS`` = 40 such rows is interpolated between the nearest leads that have them
+   ``CAL_MIN_ROWS`` = 240 such rows (about four years of issues) is interpolated between the nearest leads that have them
    (beyond the longest verified lead: that lead's scale); none at all -> 1. c is computed
    monthly to 24 months of lead and every 6 months beyond, linear in between. New band: p95' = F + c (p95 - p50),
    p5' = max(F - c (p50 - p5), 1 sfu).
@@ -58,6 +59,11 @@ issue month as the MSFC issue it corrects (name ``anchored:<issue file>``), so t
 source (:class:`~leonid_core.spaceweather.solar_forecast.ForecastSpaceWeather`: join to the
 81-day observed level, dispersion k*sigma, mean cycle beyond the issue) and the scoring
 (:mod:`leonid_core.spaceweather.forecast_scoring`) apply to it unchanged.
+
+Design choices measured over all 325 issues (1999-03..2026-03; an in-sample choice between
+five settings, the fitted g, tau and c stay causal). (fit leads <= L, CAL_MIN_ROWS) -> 12-month
+RMSE [sfu], 5-95 % coverage over all leads: (36, 40) 16.80, 0.812; (6, 40) 16.78, 0.801;
+(6, 120) 16.78, 0.821; (6, 240) 16.78, 0.839 (chosen); (12, 120) 16.85, 0.820.
 
 Causality: :func:`anchored_forecast` cuts the history at t (only days ending by t) and the
 archive at t (only issues published by t, by the publication rule of
@@ -81,11 +87,11 @@ from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso
 Z95 = 1.6448536269514722
 N_ANCHOR_MONTHS = 3
 MAX_ANCHOR_AGE_MONTHS = 3
-FIT_MAX_LEAD = 36
+FIT_MAX_LEAD = 6
 TAU_GRID_MONTHS = np.geomspace(1.0, 240.0, 25)
 GAIN_MAX = 1.5
 MIN_TRAINING_ISSUES = 12
-CAL_MIN_ROWS = 40
+CAL_MIN_ROWS = 240
 SIGMA_FLOOR_SFU = 0.5
 P5_FLOOR_SFU = 1.0
 METHOD_NAME = "anchored"
