@@ -33,10 +33,12 @@ def ingest(executor, histories: str | None = None, watch_list: str | None = None
 def fetch_latest_histories(norad_ids: list[int], notes: list[str] | None = None):
     """Latest element sets of the objects appended to the cached histories folder
     (:func:`leonid_core.io.latest_elements.fetch_latest_element_sets`; offline: the cache)."""
+    from flows.credentials import spacetrack_credentials
     from leonid_core.io.cache import cache_dir
     from leonid_core.io.latest_elements import fetch_latest_element_sets
 
-    return fetch_latest_element_sets(norad_ids, cache_dir("watch_histories"), notes=notes)
+    return fetch_latest_element_sets(norad_ids, cache_dir("watch_histories"), notes=notes,
+                                     spacetrack_credentials=spacetrack_credentials)
 
 
 @flow(name="leonid-ingest", task_runner=default_task_runner())

@@ -43,7 +43,6 @@ __all__ = [
     "StageFailedError",
     "StageStep",
     "gather_steps",
-    "get_secret",
     "is_transient_error",
     "publish_markdown",
     "publish_stage_counts",
@@ -413,29 +412,3 @@ def publish_stage_counts(counter: RunCounter, key: str = "stage-counts"):
              "recomputed_damaged": c.get("recomputed_damaged", 0),
              "excluded": excluded_by_stage.get(s, 0)} for s, c in summary["stages"].items()]
     return publish_table(rows, key=key, description="artefacts computed vs reused per stage")
-
-
-def get_secret(block_name: str, env_var: str | None = None) -> str:
-    """A credential from a Prefect ``Secret`` block, else from ``env_var``.
-
-    Credentials are read where they are used (inside the download step), never passed
-    as flow/task parameters or artefact params (the store refuses credential names), so
-    they appear in no key, meta.json, UI parameter view or log. Create the block once:
-    ``from prefect.blocks.system import Secret; Secret(value="...").save("spacetrack-password")``.
-    """
-    import os
-
-    try:
-        from prefect.blocks.system import Secret
-
-        value = Secret.load(block_name).get()
-        if value:
-            return str(value)
-    except ValueError:  # no such block
-        pass
-    except Exception as exc:  # noqa: BLE001 - API unreachable: fall back to the environment
-        run_logger().debug("Secret block %s unavailable (%s); trying the environment", block_name, exc)
-    if env_var and os.environ.get(env_var):
-        return os.environ[env_var]
-    raise LookupError(f"credential not found: no Prefect Secret block {block_name!r}"
-                      + (f" and ${env_var} is not set" if env_var else ""))

@@ -445,20 +445,6 @@ def test_choose_batch_size_bounds_overhead_and_keeps_workers_busy():
     assert choose_batch_size(900, 0.23, runner="thread", n_workers=2) == 1
 
 
-def test_get_secret_from_a_prefect_block_or_the_environment(prefect_api, monkeypatch):
-    from prefect.blocks.system import Secret
-
-    from tasks.artefact_tasks import get_secret
-
-    Secret(value="s3cr3t").save("leonid-test-secret", overwrite=True)
-    assert get_secret("leonid-test-secret") == "s3cr3t"
-    monkeypatch.setenv("LEONID_TEST_PW", "from-env")
-    assert get_secret("leonid-no-such-block", "LEONID_TEST_PW") == "from-env"
-    monkeypatch.delenv("LEONID_TEST_PW")
-    with pytest.raises(LookupError, match="leonid-no-such-block"):
-        get_secret("leonid-no-such-block", "LEONID_TEST_PW")
-
-
 def test_run_summary_is_written_atomically_per_run(tmp_path):
     store = ArtefactStore(tmp_path)
     c = RunCounter(["ingest"])

@@ -384,3 +384,106 @@ def test_celestrak_cache_write_is_atomic(tmp_path, monkeypatch):
     monkeypatch.undo()
     assert cached.read_bytes() == before
     assert [p.name for p in cached.parent.iterdir()] == [cached.name]
+
+
+# ---------------------------------------------------------------------------
+# Space-Track as the source of ingest and of the forecast's latest element sets
+# ---------------------------------------------------------------------------
+
+
+def test_spacetrack_histories_feed_ingest(recorded, tmp_path):
+    """gp_history + decay of recorded replies -> a histories directory ingest reads; other
+    objects' index rows are kept; a second run asks Space-Track nothing and adds nothing."""
+    from leonid_core.io.latest_elements import fetch_spacetrack_histories
+    from leonid_core.io.tle_store import ingest_histories_dir
+
+    make, handler, _clock, _ = recorded
+    root = tmp_path / "hist"
+    root.mkdir()
+    (root / "index.csv").write_text("norad_id,decay_date,format,source\n4814,2024-04-06,3le,earlier run\n")
+    (root / "histories").mkdir()
+    (root / "histories" / "4814.tle").write_text((DATA / "histories" / "4814.tle").read_text())
+    with make(cache_dir=tmp_path / "cache") as src:
+        fetch_spacetrack_histories([46719], root, source=src)
+        _, rep = fetch_spacetrack_histories([99999], root, source=src)
+        n = src.n_requests
+        before = (root / "histories" / "46719.tle").read_text()
+        fetch_spacetrack_histories([46719], root, source=src)
+        assert src.n_requests == n  # raw replies cached: gp_history is downloaded once
+    assert (root / "histories" / "46719.tle").read_text() == before
+    assert [p.norad_id for p in rep.object_problems] == [99999]  # no data: reported, not dropped silently
+    index = (root / "index.csv").read_text().splitlines()
+    assert index[0] == "norad_id,decay_date,format,source" and index[1].startswith("4814,2024-04-06,3le,earlier run")
+    assert index[2].startswith("46719,2025-09-03,3le,spacetrack gp_history ")  # decay record of type Historical
+    recs = json.loads((REC / "gp_history_46719.json").read_text())
+    store_report = ingest_histories_dir(root, tmp_path / "store")
+    assert store_report.n_objects == 2 and store_report.n_quarantined == 0
+    assert len({r["TLE_LINE1"] for r in recs}) == before.count("\n1 46719")  # every distinct set, once
+    assert not any(PASSWORD in p.read_text() for p in root.rglob("*") if p.is_file())
+
+
+def test_forecast_latest_sets_use_the_spacetrack_getter(recorded, tmp_path, monkeypatch):
+    """The latest-element-set fetch takes a credentials getter (flows pass env-or-Secret);
+    without configured credentials Space-Track is skipped with a note, never an error."""
+    from leonid_core.io import latest_elements as le
+
+    monkeypatch.delenv(st.ENV_USERNAME, raising=False)
+    monkeypatch.delenv(st.ENV_PASSWORD, raising=False)
+    served = {}
+
+    def fake_gp_many(ids, fmt):  # CelesTrak offline
+        raise ct.CelesTrakError("https://celestrak.org/...: download failed (offline)")
+
+    monkeypatch.setattr(ct, "fetch_gp_many", fake_gp_many)
+    notes: list[str] = []
+    with pytest.raises(le.LatestElementsUnavailable):
+        le.fetch_latest_element_sets([46719], tmp_path / "w", notes=notes)
+    assert "Space-Track not used (credentials not configured)" in notes
+
+    make, handler, _clock, _ = recorded
+    base = make(cache_dir=tmp_path / "cache")
+
+    class Recorded(st.SpaceTrackSource):  # the recorded client behind the getter given
+        def __init__(self, credentials=None, **kw):
+            served["getter"] = credentials
+            self.__dict__.update(base.__dict__)
+
+    monkeypatch.setattr(st, "SpaceTrackSource", Recorded)
+    notes = []
+    root = le.fetch_latest_element_sets([46719], tmp_path / "w", notes=notes,  # noqa: E501
+                                        history_days=36500, spacetrack_credentials=lambda: (USER, PASSWORD))
+    assert served["getter"]() == (USER, PASSWORD)
+    assert (root / "histories" / "46719.tle").read_text().count("\n1 46719") >= 1
+    assert any(r[1] == "gp_history" for r in handler.requests)
+    assert not any(PASSWORD in n for n in notes)
+
+
+def test_flows_resolve_spacetrack_credentials_from_env_or_secret(prefect_api, monkeypatch):
+    from prefect.blocks.system import Secret
+
+    from flows import credentials
+
+    monkeypatch.setenv(st.ENV_USERNAME, USER)
+    monkeypatch.setenv(st.ENV_PASSWORD, PASSWORD)
+    assert credentials.spacetrack_credentials() == st.SpaceTrackCredentials(USER, PASSWORD)
+    monkeypatch.delenv(st.ENV_PASSWORD)
+    monkeypatch.setattr(credentials, "SPACETRACK_SECRET_BLOCK", "leonid-test-spacetrack")
+    with pytest.raises(st.SpaceTrackCredentialsError, match="leonid-test-spacetrack") as exc:
+        credentials.spacetrack_credentials()
+    assert PASSWORD not in str(exc.value)
+    Secret(value={"username": USER, "password": PASSWORD}).save("leonid-test-spacetrack", overwrite=True)
+    got = credentials.spacetrack_credentials()
+    assert got == st.SpaceTrackCredentials(USER, PASSWORD) and PASSWORD not in repr(got)
+
+
+def test_cli_ingest_from_spacetrack_without_credentials_is_one_clear_error(tmp_path, monkeypatch, capsys):
+    from flows.cli import main
+
+    monkeypatch.delenv(st.ENV_USERNAME, raising=False)
+    monkeypatch.delenv(st.ENV_PASSWORD, raising=False)
+    monkeypatch.delenv("PREFECT_API_URL", raising=False)
+    monkeypatch.setattr("flows.runtime.configured_api_url", lambda: None)  # no Prefect API: no Secret lookup
+    rc = main(["ingest", "--from-spacetrack", "--norad-ids", "46719", "--histories", str(tmp_path / "h"),
+               "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "SPACETRACK_USERNAME" in err and "Traceback" not in err
