@@ -136,6 +136,9 @@ def test_space_track_history_fills_the_cache_when_credentials_are_configured(cap
     calls = []
 
     class FakeSource:
+        def __init__(self, credentials=None):  # the getter flows pass (env, else a Prefect Secret)
+            self.credentials = credentials
+
         def __enter__(self):
             return self
 

@@ -82,11 +82,9 @@ def fetch_latest_element_sets(norad_ids, root: Path, *, history_days: float = 60
         raise LatestElementsUnavailable(
             f"no element sets for the {len(ids)} requested object(s): {why}, and none cached in {root}; "
             "give --histories DIR with local element-set histories")
-    from leonid_core.io.atomic import atomic_write_text
-
-    index = pd.DataFrame([{"norad_id": i, "decay_date": None, "format": "3le",
-                           "source": f"latest element sets {dt.date.today()}"} for i in have])
-    atomic_write_text(root / "index.csv", index.to_csv(index=False))
+    # merged, not rewritten: an object missing from this reply keeps its earlier row and history
+    _merge_index(root, [{"norad_id": i, "decay_date": "", "format": "3le",
+                         "source": f"latest element sets {dt.date.today()}"} for i in have])
     missing = sorted(set(ids) - set(have))
     if missing:
         notes.append(f"{len(missing)} object(s) without any element set: {missing[:10]}{' ...' if len(missing) > 10 else ''}")
