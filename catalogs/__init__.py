@@ -3,21 +3,20 @@
 * ``whitepaper_934.csv`` -- the 934 NORAD ids of the whitepaper's test set (Appendix 1),
   columns ``norad_id`` and ``in_discos`` (the ``*`` flag: mass and area available in
   DISCOS; 591 of them).  :func:`load_whitepaper_934`.
-* ``whitepaper_filters.json`` -- the whitepaper's eight selection filters with their
-  thresholds, consumed by :mod:`leonid_core.catalog.satcat`.  :func:`load_filter_definitions`.
+* the whitepaper's eight selection filters with their thresholds live with the code that
+  applies them (``leonid_core/data/whitepaper_filters.json``, leonid_core never imports this
+  package); :func:`load_filter_definitions` is :func:`leonid_core.catalog.satcat.load_filter_definitions`.
 """
 
 from __future__ import annotations
 
-import json
 from importlib import resources
 
 import pandas as pd
 
-__all__ = ["FILTER_SETS", "load_filter_definitions", "load_whitepaper_934"]
+from leonid_core.catalog.satcat import FILTER_SETS, load_filter_definitions
 
-#: Named filter definition sets shipped in this package.
-FILTER_SETS = {"whitepaper": "whitepaper_filters.json"}
+__all__ = ["FILTER_SETS", "load_filter_definitions", "load_whitepaper_934"]
 
 
 def load_whitepaper_934() -> pd.DataFrame:
@@ -33,13 +32,3 @@ def load_whitepaper_934() -> pd.DataFrame:
     if df["norad_id"].duplicated().any():
         raise ValueError("whitepaper_934.csv: duplicated NORAD ids")
     return df
-
-
-def load_filter_definitions(name: str = "whitepaper") -> dict:
-    """A shipped filter-definition set (see ``whitepaper_filters.json`` for the schema)."""
-    try:
-        fname = FILTER_SETS[name]
-    except KeyError:
-        raise ValueError(f"unknown filter set {name!r} (known: {', '.join(FILTER_SETS)})") from None
-    with resources.files(__name__).joinpath(fname).open("r", encoding="utf-8") as fh:
-        return json.load(fh)

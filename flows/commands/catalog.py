@@ -21,7 +21,7 @@ def register(subparsers) -> None:
     src = p.add_mutually_exclusive_group()
     src.add_argument("--histories", type=Path, metavar="DIR", help="histories directory (index.csv + histories/)")
     src.add_argument("--store", type=Path, metavar="STORE", help="Parquet TLE store written by 'leonid ingest'")
-    p.add_argument("--filters", type=Path, metavar="JSON", help="filter definitions (default: catalogs/whitepaper_filters.json)")
+    p.add_argument("--filters", type=Path, metavar="JSON", help="filter definitions (default: leonid_core/data/whitepaper_filters.json)")
     p.add_argument("--out", type=Path, metavar="CSV", help="write the selected SATCAT rows to this CSV")
     p.add_argument("--ids", action="store_true", help="include the selected NORAD ids in the output")
     p.add_argument("--json", action="store_true", help="print the report as JSON")

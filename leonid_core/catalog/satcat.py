@@ -13,7 +13,7 @@ class is derived with the whitepaper's bounds (SMALL < 0.1 m^2 <= MEDIUM <= 1 m^
 LARGE) and that is noted; with neither, filter 2 is *not applied* and the report says
 ``RCS_SIZE column absent: filter 2 not applied``.
 
-Filters (definitions in ``catalogs/whitepaper_filters.json``)
+Filters (definitions in ``leonid_core/data/whitepaper_filters.json``)
 -------------------------------------------------------------
 1. ``OBJECT_TYPE`` in DEBRIS / ROCKET BODY / UNKNOWN / OTHER;
 2. ``RCS_SIZE`` not SMALL (objects with an empty RCS_SIZE are kept -- "not equal to
@@ -47,6 +47,8 @@ from leonid_core.elements.tle import read_text_file
 from leonid_core.records import BadRecord, csv_records, json_records
 
 __all__ = [
+    "FILTER_SETS",
+    "load_filter_definitions",
     "RCS_ABSENT_NOTE",
     "FilterResult",
     "FilterStep",
@@ -297,10 +299,24 @@ class FilterResult:
         )
 
 
+#: Named filter-definition sets shipped as package data (``leonid_core/data/``).
+FILTER_SETS = {"whitepaper": "whitepaper_filters.json"}
+
+
+def load_filter_definitions(name: str = "whitepaper") -> dict:
+    """A shipped filter-definition set (see ``leonid_core/data/whitepaper_filters.json`` for the schema)."""
+    from importlib import resources
+
+    try:
+        fname = FILTER_SETS[name]
+    except KeyError:
+        raise ValueError(f"unknown filter set {name!r} (known: {', '.join(FILTER_SETS)})") from None
+    with resources.files("leonid_core").joinpath("data", fname).open("r", encoding="utf-8") as fh:
+        return json.load(fh)
+
+
 def _defs(definitions: dict | str | Path | None) -> dict:
     if definitions is None:
-        from catalogs import load_filter_definitions
-
         return load_filter_definitions("whitepaper")
     if isinstance(definitions, (str, Path)):
         with Path(definitions).open(encoding="utf-8") as fh:

@@ -95,6 +95,7 @@ import numpy as np
 import pandas as pd
 
 from leonid_core.constants import OMEGA_EARTH_RAD_S, R_EARTH_KM, SECONDS_PER_DAY
+from leonid_core.drag.config import CbPairConfig
 from leonid_core.drag.mean_elements import (
     JD_MJD0,
     mean_element_table,
@@ -114,35 +115,6 @@ from leonid_core.spaceweather.source import SpaceWeatherSource
 REASON_INTERVAL_TOO_LONG = "interval_too_long"
 REASON_PLANE_JUMP = "plane_jump"
 REASON_SGP4_ERROR = "sgp4_error"
-
-@dataclass(frozen=True)
-class CbPairConfig:
-    """Sampling and screening settings for :func:`instantaneous_cb` (see module doc)."""
-
-    samples_per_orbit: int = 48
-    max_orbits_per_pair: int = 24
-    min_interval_days: float = 0.5
-    max_interval_days: float = 21.0
-    #: plane-consistency threshold [deg] for element sets/pairs (mean-element noise is
-    #: ~0.001 deg; 0.2 deg is > 50 sigma but far below the plane separation of
-    #: objects from different launches)
-    max_plane_change_deg: float = 0.2
-    #: SMA spike: robust z (local MAD over +-``spike_window`` sets) and absolute floor
-    spike_z: float = 8.0
-    spike_floor_km: float = 0.1
-    spike_window: int = 25
-    spike_passes: int = 4
-    #: "mean" (default, see module doc) or "osculating" (|r x v| from SGP4 at each epoch)
-    momentum: str = "mean"
-    #: geometry the density is sampled on: "sgp4" (default: SGP4 with drag zeroed, i.e.
-    #: the osculating path incl. J2 short-period terms, whose orbit-mean radius lies
-    #: ~4.6 km above the Brouwer mean a in LEO) or "mean_kepler" (the Keplerian ellipse
-    #: of the mean elements, as a mean-element propagator sees it; for consistency
-    #: studies with such a propagator)
-    path: str = "sgp4"
-    #: pairs per pymsis batch (memory bound: ~1152 samples per pair)
-    chunk_pairs: int = 1500
-
 
 @dataclass
 class InstantaneousCb:

@@ -5,16 +5,12 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import pandas as pd
 
+from leonid_core.drag.config import CbPairConfig
 from leonid_core.drag.mean_elements import plane_angle_deg, sma_chord_residual_km
 from leonid_core.drag.robust import running_mad_sigma, running_median
-
-if TYPE_CHECKING:
-    from leonid_core.drag.estimation import CbPairConfig
 
 # per-element-set screening reasons
 SET_THINNED = "thinned_short_interval"
