@@ -80,7 +80,8 @@ def run(args) -> int:
         from leonid_core.io.spaceweather_files import latest_history
         from leonid_core.spaceweather.anchored import anchored_forecast
 
-        anchored = anchored_forecast(archive, latest_history(args.space_weather_file), at, rule=args.rule)
+        anchored = anchored_forecast(archive, latest_history(args.space_weather_file), at, rule=args.rule,
+                                     max_anchor_age_months=None)  # as leonid forecast; the anchor month is shown
         issue = anchored.issue
     else:
         issue = base
@@ -119,7 +120,7 @@ def run(args) -> int:
             "n_training_issues": f.n_training_issues, "n_training_rows": f.n_training_rows,
             "sigma_scale_at_lead_0_12_60": [float(v) for v in f.scale_at([0, 12, 60])],
         }
-    out.update(_observed_join(archive, at, args))
+    out.update(_observed_join(archive, at, args, method))
     age_days = at - issue.published_mjd(args.rule)
     if age_days > 62:
         out["warning"] = (
@@ -148,20 +149,20 @@ def run(args) -> int:
     return 0
 
 
-def _observed_join(archive, at: float, args) -> dict:
+def _observed_join(archive, at: float, args, method: str = "msfc") -> dict:
     """The observed side a backtest starting at ``at`` joins the issue to, from the space-weather
     file of the one rule (``--space-weather-file``, else the newest observed of cached and packaged
     files): the file, its last observed day before the start and the 81-day mean F10.7 there, or,
     when that file cannot serve the date, why not."""
     from leonid_core.io.spaceweather_files import latest_history
-    from leonid_core.spaceweather.solar_forecast import contemporary_forecast
+    from leonid_core.spaceweather.forecast_methods import contemporary_source
     from leonid_core.spaceweather.source import SpaceWeatherCoverageError
     from leonid_core.timeutil import mjd_to_iso
 
     history = latest_history(args.space_weather_file)
     out = {"space_weather_file": history.source.split(" [")[0]}
     try:
-        fc = contemporary_forecast(at, None, archive, history, rule=args.rule)
+        fc = contemporary_source(method, at, None, archive, history, rule=args.rule)
     except (SpaceWeatherCoverageError, ValueError) as exc:
         out["observed_join_unavailable"] = str(exc)
         return out
