@@ -194,3 +194,34 @@ def test_implausible_f107_is_an_error_naming_line_and_field(tmp_path, value):
     p.write_text("\n".join(src) + "\n")
     with pytest.raises(ValueError, match=rf"SW-All.csv:6: field F10.7_obs: .* outside the plausible 30..2000 sfu"):
         load_sw_csv(p)
+
+
+def test_damaged_index_rows_cost_their_object_only(tmp_path):
+    """index.csv of a histories directory: a stray quote, an overflowing id, an unparsable
+    decay date each cost that object (an object problem naming index.csv:line), the rest load."""
+    import shutil
+
+    from leonid_core.io.tle_store import load_histories_dir
+
+    src = DATA / "tle"
+    dst = tmp_path / "hist"
+    shutil.copytree(src / "histories", dst / "histories")
+    lines = (src / "index.csv").read_text().splitlines()
+    header, rows = lines[0], lines[1:]
+    ids = [int(r.split(",")[0]) for r in rows]
+    col = header.split(",").index("decay_date")
+    bad = list(rows)
+    bad[0] = bad[0].replace(",", ',"', 1)  # stray quote
+    f = bad[1].split(",")
+    f[col] = "2024-13-45"
+    bad[1] = ",".join(f)
+    bad.append("99999999999999999999,X,DEBRIS,2020-01-01,3le,test")
+    (dst / "index.csv").write_text("\n".join([header, *bad]) + "\n")
+    hs = load_histories_dir(dst)
+    problems = {p.source.rsplit(":", 1)[-1]: p for p in hs.report.object_problems}
+    assert "unreadable index row" in problems["2"].reason
+    assert problems["3"].norad_id == ids[1] and "decay_date '2024-13-45'" in problems["3"].reason
+    assert "is not an integer in 1..999999999" in problems[str(len(bad) + 1)].reason
+    assert set(hs.histories) == set(ids[2:])
+    unlisted = [p for p in hs.report.object_problems if "not listed" in p.reason]
+    assert [p.norad_id for p in unlisted] == [ids[0]]  # its index row was unreadable

@@ -26,7 +26,6 @@ in the index are reported per object (:class:`~leonid_core.elements.report.Objec
 
 from __future__ import annotations
 
-import csv
 import json
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -40,6 +39,8 @@ import pyarrow.parquet as pq
 
 from leonid_core.io.atomic import atomic_output, atomic_write_bytes
 from leonid_core.elements.history import parse_history_file
+from leonid_core.elements.tle import read_text_file
+from leonid_core.records import BadRecord, csv_records
 from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatError
 from leonid_core.elements.tidy import TIDY_COLUMNS, empty_tidy_table, split_by_object
 
@@ -225,19 +226,38 @@ def _problem(report: IngestReport, strict: bool, norad_id, source, reason) -> No
     report.object_problems.append(p)
 
 
-def _read_index(path: Path) -> list[tuple[int, dict]]:
+def _read_index(path: Path) -> list[tuple[int, dict | BadRecord]]:
+    """``(line, row)`` per index line (one physical line each: a damaged row costs that
+    object only); a row that is not a record is a :class:`~leonid_core.records.BadRecord`."""
     if not path.exists():
         raise FileNotFoundError(f"histories directory index {path} not found")
-    with path.open(newline="", encoding="utf-8-sig") as fh:
-        reader = csv.DictReader(fh)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        missing = [c for c in INDEX_REQUIRED if c not in header]
-        if missing:
-            raise ValueError(f"{path}: index lacks column(s) {missing} (has {header})")
-        rows = []
-        for row in reader:
-            rows.append((reader.line_num, {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}))
-    return rows
+    header, records = csv_records(read_text_file(path), str(path), INDEX_REQUIRED, "histories index")
+    if not header:
+        raise ValueError(f"{path}: empty index (expected a header with {', '.join(INDEX_REQUIRED)})")
+    return [(line, rec if isinstance(rec, BadRecord) else {k: (v or "").strip() for k, v in rec.items()})
+            for line, rec in records]
+
+
+#: NORAD catalogue numbers are positive 9-digit integers at most (Space-Track)
+MAX_NORAD_ID = 999_999_999
+#: Plausible decay dates in an index (Sputnik 1 .. 2100)
+DECAY_DATE_RANGE = (pd.Timestamp("1957-10-04"), pd.Timestamp("2100-01-01"))
+
+
+def _index_problem(row: dict) -> str | None:
+    """Why an index row cannot be used (NORAD id, decay date), or None."""
+    text = row["norad_id"]
+    if not (text.isdigit() and 1 <= int(text) <= MAX_NORAD_ID):
+        return f"norad_id {text!r} is not an integer in 1..{MAX_NORAD_ID}"
+    dd = row.get("decay_date") or ""
+    if dd:
+        try:
+            t = pd.Timestamp(dd)
+        except (ValueError, OverflowError):
+            t = None
+        if t is None or t is pd.NaT or t.tzinfo is not None or not DECAY_DATE_RANGE[0] <= t < DECAY_DATE_RANGE[1]:
+            return f"decay_date {dd!r} is not a date in 1957-10-04 .. 2100"
+    return None
 
 
 @dataclass(frozen=True)
@@ -273,11 +293,17 @@ def resolve_histories_dir(
     index_rows = []
     for line, row in rows:
         src = f"{index_path}:{line}"
-        try:
-            nid = int(row["norad_id"])
-        except ValueError:
-            _problem(report, strict, None, src, f"norad_id {row['norad_id']!r} is not an integer")
+        if isinstance(row, BadRecord):
+            _problem(report, strict, None, src, f"unreadable index row: {row}")
             continue
+        why = _index_problem(row)
+        if why is not None:
+            nid = int(row["norad_id"]) if row["norad_id"].isdigit() and int(row["norad_id"]) <= MAX_NORAD_ID else None
+            _problem(report, strict, nid, src, why)
+            if nid is not None:
+                seen.add(nid)  # listed (its history file is not "unlisted"), but unusable
+            continue
+        nid = int(row["norad_id"])
         if nid in seen:
             _problem(report, strict, nid, src, "NORAD id listed more than once in the index")
             continue
