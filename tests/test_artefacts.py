@@ -151,17 +151,6 @@ def test_write_read_roundtrip_and_meta(tmp_path):
     assert again.status == "reused" and again.key == res.key
 
 
-def test_store_level_write_commit_api(tmp_path):
-    store = ArtefactStore(tmp_path)
-    key = store.key("cb", {"norad": 1}, "cb-1", {"ingest": UP})
-    store.write_table("cb", key, "estimates", pd.DataFrame({"cb_m2_per_kg": [0.01]}))
-    store.write_json("cb", key, "summary", {"ok": True})
-    assert not store.exists("cb", key)  # nothing visible before commit
-    assert store.commit("cb", key, {"params": {"norad": 1}}) is True
-    assert store.exists("cb", key)
-    assert store.read_json("cb", key, "summary") == {"ok": True}
-
-
 def test_exception_inside_write_leaves_no_artefact_and_next_run_recomputes(tmp_path):
     store = ArtefactStore(tmp_path)
     calls = []
@@ -443,19 +432,6 @@ def test_choose_batch_size_bounds_overhead_and_keeps_workers_busy():
     assert choose_batch_size(10, 0.23, n_workers=2) == 3
     assert choose_batch_size(1, 0.23, n_workers=2) == 1
     assert choose_batch_size(900, 0.23, runner="thread", n_workers=2) == 1
-
-
-def test_run_summary_is_written_atomically_per_run(tmp_path):
-    store = ArtefactStore(tmp_path)
-    c = RunCounter(["ingest"])
-    c.record("ingest", computed=True)
-    p1 = store.write_run_summary("backtest", c.summary())
-    p2 = store.write_run_summary("backtest", c.summary())
-    assert p1 != p2 and p1.parent.parent == tmp_path / "runs"
-    import json
-    assert json.loads(p1.read_text()) == {"stages": {"ingest": {"computed": 1, "reused": 0, "recomputed_damaged": 0}}, "excluded": []}
-    assert list((tmp_path / ".tmp").iterdir()) == []
-    assert store.keys("runs") == []  # run records are not artefacts
 
 
 def test_stage_code_versions_cover_imported_numerics():

@@ -62,8 +62,6 @@ def _read_history(path: str, fmt: str, norad: int | None):
 
 
 def run(args) -> int:
-    import numpy as np
-
     from leonid_core.io.spaceweather_files import latest_history
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
     from leonid_core.drag.estimation import instantaneous_cb_from_frame
@@ -119,7 +117,9 @@ def run(args) -> int:
         plot_cb_trace(inst, args.figure, space_weather=sw, at_mjd=at, estimate_lookback_days=lookback,
                       lookback_days=30.0, title=f"NORAD {out['norad_id']}: C_B up to {out['at']}")
     if args.json:
-        print(json.dumps(out, indent=2, default=lambda x: x.item() if isinstance(x, np.generic) else str(x)))
+        from leonid_core.jsonable import to_jsonable
+
+        print(json.dumps(to_jsonable(out, "leonid cb", non_finite="null"), indent=2))
     else:
         cb, sig = out["cb_m2_per_kg"], out["cb_sigma_m2_per_kg"]
         window = "all data" if lookback is None else f"{lookback:g} days"

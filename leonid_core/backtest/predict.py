@@ -28,8 +28,8 @@ Object preparation (scenario-independent, :func:`prepare_object`)
    manoeuvre (a mean-SMA raise beyond the TLE noise, :mod:`leonid_core.drag.filtering`) is
    excluded with that reason.
 
-Every exclusion is returned as an :class:`Exclusion` with the object and the reason;
-nothing is dropped silently.
+Every exclusion is raised as an :class:`ObjectExcluded` naming the object and the reason
+(the stages record it in the run's exclusions); nothing is dropped silently.
 """
 
 from __future__ import annotations
@@ -71,16 +71,6 @@ class ObjectExcluded(Exception):
         super().__init__(f"object {norad_id}: {reason}")
         self.norad_id = int(norad_id)
         self.reason = reason
-
-
-@dataclass(frozen=True)
-class Exclusion:
-    norad_id: int
-    reason: str
-    stage: str = ""
-
-    def to_dict(self) -> dict:
-        return {"norad_id": self.norad_id, "reason": self.reason, "stage": self.stage}
 
 
 @dataclass

@@ -59,13 +59,11 @@ import re
 import secrets
 import shutil
 import socket
-import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 from leonid_core.store.keys import (
-    KEY_HEX_DIGITS,
     KEY_RE,
     canonical,
     json_bytes,
@@ -310,8 +308,6 @@ class ArtefactStore:
         self.refresh = frozenset(refresh)
         for stage in self.refresh:
             validate_stage(stage)
-        self._pending: dict[tuple[str, str, int], ArtefactWriter] = {}
-        self._lock = threading.Lock()
 
     def __repr__(self) -> str:
         return f"ArtefactStore({self.url!r})"
@@ -383,37 +379,6 @@ class ArtefactStore:
         """Start writing an artefact explicitly (call ``commit(meta)`` or ``abort()``)."""
         self.path(stage, key)  # validates
         return ArtefactWriter(self, stage, key)
-
-    def _pending_writer(self, stage: str, key: str) -> ArtefactWriter:
-        ident = (stage, key, threading.get_ident())
-        with self._lock:
-            w = self._pending.get(ident)
-            if w is None or w.closed:
-                w = self._pending[ident] = self.begin(stage, key)
-            return w
-
-    def write_table(self, stage: str, key: str, name: str, df) -> None:
-        """Stage a table into the pending (uncommitted) artefact of this thread."""
-        self._pending_writer(stage, key).write_table(name, df)
-
-    def write_json(self, stage: str, key: str, name: str, obj: Any) -> None:
-        """Stage a JSON document into the pending (uncommitted) artefact of this thread."""
-        self._pending_writer(stage, key).write_json(name, obj)
-
-    def commit(self, stage: str, key: str, meta: Mapping[str, Any]) -> bool:
-        """Commit this thread's pending artefact ``stage/key`` (see :meth:`ArtefactWriter.commit`)."""
-        with self._lock:
-            w = self._pending.pop((stage, key, threading.get_ident()), None)
-        if w is None:
-            w = self.begin(stage, key)  # an artefact with only meta.json
-        return w.commit(meta)
-
-    def abort(self, stage: str, key: str) -> None:
-        """Discard this thread's pending artefact ``stage/key``, if any."""
-        with self._lock:
-            w = self._pending.pop((stage, key, threading.get_ident()), None)
-        if w is not None:
-            w.abort()
 
     def discard(self, stage: str, key: str) -> None:
         """Remove artefact ``stage/key`` (manifest first, so it is never half-visible)."""
@@ -507,28 +472,6 @@ class ArtefactStore:
     def read_json(self, stage: str, key: str, name: str) -> Any:
         """Read JSON document ``name`` of a committed artefact (verified)."""
         return json.loads(self._read_verified(stage, key, name, "json").decode("utf-8"))
-
-    # run summaries -------------------------------------------------------------------
-    def write_run_summary(self, run_name: str, summary: Mapping[str, Any]) -> str:
-        """Write a run's ``summary.json`` (e.g. ``RunCounter.summary()`` plus results) to
-        ``<root>/runs/<UTC yyyymmddTHHMMSSZ>-<run_name>-<4 hex>/summary.json`` atomically;
-        returns its location. Runs are records, not cached artefacts: every run writes one."""
-        validate_stage(run_name)
-        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-        name = f"{stamp}-{run_name}-{secrets.token_hex(2)}"
-        data = json_bytes(summary, f"runs/{name}/summary.json")
-        if not self.local:
-            self.fs.pipe_file(self._join("runs", name, "summary.json"), data)  # one PUT: atomic
-            return self.fs.unstrip_protocol(self._join("runs", name, "summary.json"))
-        w = ArtefactWriter(self, "runs", "0" * KEY_HEX_DIGITS)
-        final = pathlib.Path(self._join("runs", name))
-        try:
-            _write_bytes_durable(pathlib.Path(w.tmp_dir) / "summary.json", data)
-            final.parent.mkdir(parents=True, exist_ok=True)
-            os.rename(w.tmp_dir, final)
-        finally:
-            w.abort()  # no-op after the rename
-        return final / "summary.json"
 
     # housekeeping --------------------------------------------------------------------
     def clean_temp(self, older_than_s: float = 24 * 3600.0) -> int:

@@ -56,7 +56,6 @@ __all__ = [
     "canonical_json",
     "file_fingerprint",
     "json_bytes",
-    "jsonable",
     "make_key",
 ]
 
@@ -217,47 +216,9 @@ def file_fingerprint(path: str | os.PathLike, *, chunk_bytes: int = 1 << 20) -> 
 
 
 # --------------------------------------------------------------------------- JSON files
-def jsonable(value: Any, where: str) -> Any:
-    """Convert numpy/paths/dates for JSON output (artefact files, manifests); non-finite
-    floats are an error (``where`` names the location)."""
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, (float, np.floating)):
-        x = float(value)
-        if not math.isfinite(x):
-            raise ValueError(
-                f"{where}: non-finite float {x!r} cannot be written as JSON; "
-                "write None (null) with an explicit status field instead"
-            )
-        return x
-    if isinstance(value, pathlib.PurePath):
-        return value.as_posix()
-    if isinstance(value, (_dt.datetime, _dt.date)):
-        return value.isoformat()
-    if isinstance(value, np.datetime64):
-        return str(value)
-    if isinstance(value, enum.Enum):
-        return jsonable(value.value, where)
-    if isinstance(value, np.ndarray):
-        return [jsonable(v, f"{where}[{i}]") for i, v in enumerate(value.tolist())]
-    if isinstance(value, Mapping):
-        out = {}
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise TypeError(f"{where}: JSON object key {k!r} is not a str")
-            out[k] = jsonable(v, f"{where}.{k}")
-        return out
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v, f"{where}[{i}]") for i, v in enumerate(value)]
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return jsonable(dataclasses.asdict(value), where)
-    raise TypeError(f"{where}: cannot write a {type(value).__qualname__} as JSON")
-
-
 def json_bytes(obj: Any, where: str) -> bytes:
-    """Indented, sorted-key UTF-8 JSON of ``obj`` (:func:`jsonable`) with a final newline."""
-    return (json.dumps(jsonable(obj, where), indent=2, sort_keys=True, allow_nan=False) + "\n").encode("utf-8")
+    """Indented, sorted-key UTF-8 JSON of ``obj`` (:func:`leonid_core.jsonable.to_jsonable`:
+    non-finite floats are an error) with a final newline."""
+    from leonid_core.jsonable import to_jsonable
+
+    return (json.dumps(to_jsonable(obj, where), indent=2, sort_keys=True, allow_nan=False) + "\n").encode("utf-8")

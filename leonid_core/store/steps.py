@@ -103,9 +103,6 @@ class RunCounter:
             self.record(result.stage, result.status)
         return result
 
-    def add_all(self, results) -> list[StepResult]:
-        return [self.add(r) for r in results]
-
     def computed(self, stage: str) -> int:
         return self._counts.get(stage, {}).get("computed", 0)
 
