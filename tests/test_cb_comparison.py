@@ -189,6 +189,15 @@ def test_cb_sources_share_set_ups_and_the_comparison_is_recomputable(tmp_path):
     assert s4["n_objects"] == 1 and s4["stages"]["propagate"] == {"computed": 0, "reused": 1, "recomputed_damaged": 0}
     assert any(e["norad_id"] == 42775 and "mass missing" in e["reason"] for e in s4["excluded"])
 
+    # every scenario takes the same catalog C_B (only the space weather differs)
+    s5 = _direct(out=str(tmp_path / "all"), figures=False, cb_source="discos",
+                 **{**common, "scenarios": ["perfect", "predictive"], "norad_ids": [4814], "cases": 2})
+    p5 = pd.read_parquet(tmp_path / "all" / "predictions.parquet")
+    assert set(p5["scenario"]) == {"perfect", "predictive"} and set(p5["cb_source"]) == {"discos"}
+    assert np.allclose(p5["cb_m2_per_kg"], 2.2 * raw.set_index("satno").loc[4814, "xSectAvg"] / 1427.16, rtol=1e-12)
+    assert p5[p5["scenario"] == "predictive"]["flux_k"].abs().max() > 0  # the forecast is dispersed
+    assert {r["scenario"] for r in s5["table2"]} == {"perfect", "predictive"}
+
 
 @pytest.mark.slow
 def test_forecast_with_the_discos_source(tmp_path):
