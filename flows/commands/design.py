@@ -11,6 +11,15 @@ def register(sub) -> None:
                        "--cases dispersed cases with the forecast space weather (newest MSFC issue joined to the "
                        "observations, mean solar cycle beyond) -> lifetime percentiles and P(within 5 / 25 y).")
     add_orbit_arguments(p)
+    p.add_argument("--cb-source", choices=("tle", "discos"), default=None,
+                   help="take the C_B of an existing reference object --norad-id instead of --cb / --area-m2: "
+                        "tle = filtered from its element sets in --histories, discos = 2.2 xSectAvg / mass "
+                        "from the DISCOS table --discos")
+    p.add_argument("--norad-id", type=int, default=None, help="the reference object of --cb-source")
+    p.add_argument("--histories", default=None, metavar="DIR", help="histories directory with the reference "
+                   "object (--cb-source tle)")
+    p.add_argument("--discos", default=None, metavar="FILE", help="DISCOS object table (--cb-source discos; "
+                   "Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
     p.add_argument("--launch-from", required=True, metavar="DATE", help="first launch date (UTC)")
     p.add_argument("--launch-to", required=True, metavar="DATE", help="last launch date (UTC)")
     p.add_argument("--step-months", type=int, default=6, help="months between launch dates (default 6)")
@@ -52,6 +61,47 @@ def cb_from_args(args) -> tuple[float, str]:
         f"Cd {args.cd:g} x {args.area_m2:g} m^2 / {args.mass_kg:g} kg")
 
 
+def reference_cb(args) -> tuple[float, str]:
+    """(C_B [m^2/kg], how) of the reference object ``--norad-id`` for ``--cb-source``: ``discos``
+    its DISCOS 2.2 xSectAvg / mass; ``tle`` filtered from all its element sets in ``--histories``
+    that the observed space weather covers (the forecast's estimator)."""
+    if args.cb is not None or args.area_m2 is not None:
+        raise ValueError("give --cb-source (a reference object's C_B) or --cb / --area-m2, not both")
+    if args.norad_id is None:
+        raise ValueError(f"--cb-source {args.cb_source} needs --norad-id (the reference object)")
+    nid = int(args.norad_id)
+    if args.cb_source == "discos":
+        from leonid_core.catalog.discos import load_discos_cb
+
+        if not args.discos:
+            raise ValueError("--cb-source discos needs --discos FILE (a DISCOS object table)")
+        try:
+            cb = load_discos_cb(args.discos, norad_ids=[nid]).cb_m2_per_kg(nid)
+        except KeyError as exc:
+            raise ValueError(str(exc.args[0])) from None
+        return cb, f"DISCOS 2.2 x xSectAvg / mass of NORAD {nid} ({args.discos})"
+    import numpy as np
+
+    from leonid_core.io.spaceweather_files import latest_history
+    from leonid_core.io.tle_store import load_histories_dir
+    from leonid_core.operations.lifetime_forecast import cb_from_element_sets, last_observed_mjd
+    from leonid_core.timeutil import mjd_to_iso
+
+    if not args.histories:
+        raise ValueError("--cb-source tle needs --histories DIR (with the reference object --norad-id)")
+    hs = load_histories_dir(args.histories, norad_ids=[nid])
+    if nid not in hs.histories:
+        raise ValueError(f"reference object {nid}: no element sets in {args.histories} "
+                         f"({'; '.join(str(p) for p in hs.report.object_problems) or 'not in its index.csv'})")
+    history = latest_history()
+    table = hs.histories[nid].sort_values("epoch_mjd")
+    est, cb_end, skipped = cb_from_element_sets(nid, table, history, last_observed_mjd(history, np.inf))
+    return float(est.cb_m2_per_kg), (f"TLE estimate of NORAD {nid}: {est.cb_m2_per_kg:.5f} ± "
+                                     f"{est.cb_sigma_m2_per_kg:.5f} m^2/kg filtered from its element sets to "
+                                     f"{mjd_to_iso(cb_end)[:10]} ({skipped} later set(s) beyond the observed "
+                                     "space weather skipped)")
+
+
 def launch_dates(start: str, end: str, step_months: int) -> list:
     import pandas as pd
 
@@ -80,7 +130,9 @@ def run(args) -> int:
     from tasks.progress import announce, progress_enabled, stage_progress
 
     progress_enabled(not args.quiet and not args.json)
-    cb, cb_source = cb_from_args(args)
+    if args.cb_source is None and (args.norad_id is not None or args.discos or args.histories):
+        raise ValueError("--norad-id / --discos / --histories name the reference object of --cb-source tle|discos")
+    cb, cb_source = reference_cb(args) if args.cb_source else cb_from_args(args)
     el = MeanElements.from_perigee_apogee(args.perigee_km, args.apogee_km, args.inc_deg)
     propulsion = propulsion_from_args(args)
     dates = launch_dates(args.launch_from, args.launch_to, args.step_months)
