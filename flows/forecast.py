@@ -11,6 +11,8 @@ from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
+from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
+from leonid_core.spaceweather.forecast_methods import resolve_method
 from tasks.forecast_tasks import forecast_object_step
 
 FIGURE = "forecast_deorbit_dates.png"
@@ -26,7 +28,8 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
              out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
              tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
              space_weather_file: str | None = None, cb_source: str = "tle", discos: str | None = None,
-             refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
+             refresh: list[str] | None = None, cb_method: str = DEFAULT_CB_METHOD,
+             solar_forecast: str = "default") -> dict:
     """Latest element sets -> C_B -> observed space weather then the MSFC forecast published by
     ``at`` (default: now, UTC) -> the deorbit distribution per object. Objects that cannot be
     forecast are listed with why; ``out``: forecast.json, forecast.md and the figure there.
@@ -35,7 +38,6 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     the TLE estimate (objects without mass/area are listed as not forecast, with the reason)."""
     from leonid_core.backtest.cb_source import check_cb_source
     from flows.ingest import fetch_latest_histories
-    from leonid_core.spaceweather.forecast_methods import resolve_method
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     store = stages.open_store(artefacts, refresh)
@@ -61,7 +63,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
                                                          stage="forecast", runs="forecasts")
     items = [{"params": {"norad_id": nid, "at_mjd": at_mjd, "cases": int(cases), "dispersion": float(dispersion),
                          "lookback_days": lookback_days, "tle_warn_days": float(tle_warn_days),
-                         "space_weather_warn_days": float(space_weather_warn_days),
+                         "space_weather_warn_days": float(space_weather_warn_days), "cb_method": cb_method,
                          "solar_forecast": resolve_method(solar_forecast), **sw_key,
                          **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid]})},
               "inputs": {**sw_in, "history_file": v.get("path")}, "upstream": {"ingest": v["key"]}, "item": str(nid)}
@@ -136,7 +138,8 @@ def forecast_flow(histories: str | None = None, watch_list: str | None = None, a
                   out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
                   tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
                   space_weather_file: str | None = None, cb_source: str = "tle", discos: str | None = None,
-                  refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
+                  refresh: list[str] | None = None, cb_method: str = DEFAULT_CB_METHOD,
+                  solar_forecast: str = "default") -> dict:
     return forecast(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days, out, artefacts,
                     norad_ids, tle_warn_days, space_weather_warn_days, space_weather_file, cb_source, discos, refresh,
-                    solar_forecast)
+                    cb_method, solar_forecast)

@@ -30,8 +30,8 @@ def forecast_object_step(store: ArtefactStore, params: dict, upstream: dict) -> 
                             dispersion=float(params["dispersion"]), lookback_days=params["lookback_days"],
                             catalog_cb_m2_per_kg=params.get("catalog_cb_m2_per_kg"),
                             cb_source=params.get("cb_source", "tle"), ages=ages,
-                            source_file=params.get("history_file"),
-                            solar_forecast=params.get("solar_forecast", "msfc"))  # keys before the method carried none
+                            source_file=params.get("history_file"), cb_method=params["cb_method"],
+                            solar_forecast=params["solar_forecast"])
     except ValueError as exc:  # e.g. no MSFC issue / observations too old for the date
         if isinstance(exc, (ForecastNotPossible, SpaceWeatherCoverageError)):
             raise

@@ -202,7 +202,7 @@ def _write(out_dir, out: dict, dates, samples) -> dict:
     launch = np.array([float(to_mjd(t.to_pydatetime())) for t in dates])
     horizon = np.nanmax([np.nanmax(np.where(np.isfinite(s.lifetime_years), s.lifetime_years, 0)) for s in samples])
     grid = np.arange(launch[0], launch[-1] + max(horizon, 1.0) * 365.25, 10.0)
-    f107 = default_forecast(launch[0], [0.0]).f107_curve(grid)
+    f107 = default_forecast(launch[0], [0.0])[0].f107_curve(grid)
     nan = float("nan")
     q = {k: np.array([r["lifetime_years"][k] if r["lifetime_years"][k] is not None else nan for r in out["rows"]])
          for k in ("p05", "p50", "p95")}

@@ -9,6 +9,7 @@ MAX_LISTED = 10
 
 def register(sub) -> None:
     from flows.runtime import add_runtime_arguments
+    from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
 
     p = sub.add_parser("forecast", help="deorbit-date distribution of objects flying at a date",
                        description="Latest element sets -> C_B -> observed space weather, then the MSFC forecast "
@@ -29,6 +30,9 @@ def register(sub) -> None:
                         "from the DISCOS table of --discos")
     p.add_argument("--discos", default=None, metavar="FILE",
                    help="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
+    p.add_argument("--cb-method", default=DEFAULT_CB_METHOD, choices=CB_METHODS,
+                   help=f"C_B estimation and propagation density (default {DEFAULT_CB_METHOD}; seed = NRLMSISE-00 "
+                   "alone), as leonid backtest")
     p.add_argument("--tle-warn-days", type=float, default=3.0,
                    help="warn when the latest element set is older than this at the date (default 3)")
     p.add_argument("--space-weather-warn-days", type=float, default=7.0,
@@ -70,6 +74,7 @@ def run(args) -> int:
                   space_weather_warn_days=args.space_weather_warn_days, space_weather_file=args.space_weather_file,
                   solar_forecast=args.solar_forecast,
                   cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
+                  cb_method=args.cb_method,
                   norad_ids=[int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None)
     s = run_flow(forecast_flow, params, impl=forecast, no_prefect=args.no_prefect, runner=args.runner,
                  dask_address=args.dask_address, n_workers=args.workers)

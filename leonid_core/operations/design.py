@@ -2,9 +2,11 @@
 
 The Monte Carlo is the predictive backtest's: case 0 nominal, drag scale s ~ LogUniform(1/(1+d),
 1+d) on rho C_B and a solar-flux multiple k ~ N(0, 1) per case (:mod:`leonid_core.backtest.dispersion`).
-Space weather (:func:`default_forecast`): the observed history up to the start (or its last
-observed day, if earlier), the newest MSFC issue published by the start joined to it, the
-phase-continued mean solar cycle beyond the issue (:mod:`leonid_core.spaceweather.solar_forecast`).
+Space weather (:func:`default_forecast`): the project's default solar-cycle forecast
+(:mod:`leonid_core.spaceweather.forecast_methods`, anchored) from the newest MSFC issue published
+by the start, joined to the observations up to the start (or their last day, if earlier; the
+anchor's correction then enters decayed), the phase-continued mean solar cycle beyond the issue
+(:func:`leonid_core.operations.lifetime_forecast.forecast_source`, the forecast's own rule).
 
 * :func:`dispersed_lifetimes` -- the lifetime [years] of every case from a start date, optionally
   with a propulsive hold (:mod:`leonid_core.dynamics.propulsion`).
@@ -40,21 +42,20 @@ def cb_from_mass_area(mass_kg: float, area_m2: float, cd: float = DEFAULT_CD) ->
     return float(cd) * float(area_m2) / float(mass_kg)
 
 
-def default_forecast(start_mjd: float, flux_k, history=None, archive=None):
-    """The forecast space weather from ``start_mjd`` (module docstring): the newest MSFC issue
-    published by then, joined to the last observed day before it, climatology beyond."""
+def default_forecast(start_mjd: float, flux_k, history=None, archive=None, method: str = "default"):
+    """The forecast space weather from ``start_mjd`` (module docstring): the project's default
+    solar-cycle forecast (:mod:`leonid_core.spaceweather.forecast_methods`) from the newest MSFC
+    issue published by then, joined to the last observed day before it, climatology beyond
+    -> (source, method used, the AnchoredForecast or None)."""
     from leonid_core.io.msfc_files import default_archive
-    from leonid_core.spaceweather.msfc import select_issue
-    from leonid_core.spaceweather.solar_forecast import ForecastSpaceWeather
+    from leonid_core.operations.lifetime_forecast import forecast_source
 
     if history is None:
         from leonid_core.io.spaceweather_files import latest_history
 
         history = latest_history()
     archive = default_archive() if archive is None else archive
-    issue = select_issue(archive, start_mjd)
-    return ForecastSpaceWeather(history, issue, float(start_mjd), flux_k, max_obs_gap_days=np.inf,
-                                max_issue_age_days=None)
+    return forecast_source(method, start_mjd, flux_k, archive, history)
 
 
 @dataclass
@@ -75,11 +76,12 @@ def dispersed_lifetimes(elements: MeanElements, start_mjd: float, cb_m2_per_kg: 
                         propulsion: Propulsion | None = None, max_years: float = 30.0) -> LifetimeSample:
     """Lifetimes [years after ``start_mjd``] of ``n_cases`` dispersed cases plus the nominal."""
     cases = sample_cases(int(seed_id), "predictive", int(n_cases), float(dispersion))
-    sw = default_forecast(start_mjd, cases.flux_k, history, archive)
+    sw, _, _ = default_forecast(start_mjd, cases.flux_k, history, archive)
     res = propagate(elements, float(start_mjd), cb_m2_per_kg, sw, scale=cases.scale, case=np.arange(cases.n_cases),
                     max_days=max_years * DAYS_PER_YEAR, propulsion=propulsion)
     life = np.where(res.status == STATUS_DEORBITED, (res.deorbit_mjd - start_mjd) / DAYS_PER_YEAR, np.nan)
-    return LifetimeSample(float(start_mjd), life, float(max_years), sw.description, res)
+    return LifetimeSample(float(start_mjd), life, float(max_years),
+                          sw.description, res)
 
 
 def lifetime_stats(life_years: np.ndarray) -> dict:

@@ -30,6 +30,7 @@ from leonid_core.backtest.dispersion import sample_cases
 from leonid_core.backtest.predict import mean_elements_from_row
 from leonid_core.drag.estimation import instantaneous_cb
 from leonid_core.drag.filtering import estimate_cb
+from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD, correction_for
 from leonid_core.dynamics.propagator import STATUS_DEORBITED, propagate
 from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso
 
@@ -94,6 +95,28 @@ class LifetimeForecast:
         return out
 
 
+def forecast_source(method: str, start_mjd: float, flux_k, archive, history):
+    """The forecast space-weather source of solar-cycle forecast ``method`` from ``start_mjd``
+    -> (source, resolved method, the AnchoredForecast or None): the newest MSFC issue published
+    by then (anchored: corrected by the anchored method, whose anchor may be older than 3 months
+    when the observations end earlier -- its correction then enters decayed), joined to the last
+    observed day before the start however old. ValueError when no forecast can be made."""
+    from leonid_core.spaceweather.forecast_methods import resolve_method
+    from leonid_core.spaceweather.msfc import select_issue
+    from leonid_core.spaceweather.solar_forecast import ForecastSpaceWeather
+
+    method = resolve_method(method)
+    issue, anchored = select_issue(archive, start_mjd), None
+    if method == "anchored":
+        from leonid_core.spaceweather.anchored import anchored_forecast
+
+        anchored = anchored_forecast(archive, history, float(start_mjd), max_anchor_age_months=None)
+        issue = anchored.issue
+    sw = ForecastSpaceWeather(history, issue, float(start_mjd), flux_k, max_obs_gap_days=np.inf,
+                              max_issue_age_days=None)
+    return sw, method, anchored
+
+
 def last_observed_mjd(history, at_mjd: float) -> float:
     """End (UTC MJD) of the last day flagged observed in a space-weather history that ends by
     ``at_mjd`` (what was known at that date)."""
@@ -105,9 +128,12 @@ def last_observed_mjd(history, at_mjd: float) -> float:
 
 
 def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: float,
-                         lookback_days: float | None = None):
+                         lookback_days: float | None = None, correction=None):
     """Filtered C_B from the element sets ``t`` (sorted, up to the date) that the observed space
-    weather covers (epoch <= ``t_obs_mjd``) -> (estimate, end of its window [MJD], number skipped)."""
+    weather covers (epoch <= ``t_obs_mjd``) -> (estimate, end of its window [MJD], number skipped).
+    ``correction`` (:class:`leonid_core.drag.solar_correction.SolarDensityCorrection`): estimate
+    against the corrected density (None: the seed method)."""
+    from leonid_core.drag.solar_correction import corrected_pairs
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     t_cb = t[t["epoch_mjd"] <= t_obs_mjd]
@@ -115,8 +141,11 @@ def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: flo
     if len(t_cb) < 3:
         raise ForecastNotPossible(f"object {norad_id}: fewer than 3 element sets up to the last observed "
                                   f"space-weather day {mjd_to_iso(t_obs_mjd)[:10]} for C_B")
-    inst = instantaneous_cb(t_cb["line1"], t_cb["line2"], HistoricalSpaceWeather(history),
+    observed = HistoricalSpaceWeather(history)
+    inst = instantaneous_cb(t_cb["line1"], t_cb["line2"], observed,
                             epoch_mjd=t_cb["epoch_mjd"].to_numpy(float), object_id=str(norad_id))
+    if correction is not None:
+        inst = corrected_pairs(inst, correction, observed)
     cb_end = float(t_cb["epoch_mjd"].iloc[-1])
     cb = estimate_cb(inst, at_mjd=cb_end, lookback_days=lookback_days)
     if not cb.converged:
@@ -128,15 +157,17 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
                     n_dispersed: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
                     max_days: float = 26 * DAYS_PER_YEAR, ages: AgeThresholds = AgeThresholds(),
                     source_file: str | None = None, catalog_cb_m2_per_kg: float | None = None,
-                    cb_source: str = "tle", solar_forecast: str = "default") -> LifetimeForecast:
+                    cb_source: str = "tle", cb_method: str = DEFAULT_CB_METHOD,
+                    solar_forecast: str = "default") -> LifetimeForecast:
     """See the module docstring. Raises :class:`ForecastNotPossible` with the reason.
 
     ``catalog_cb_m2_per_kg`` (with ``cb_source``, e.g. ``discos``): propagate with this catalog
-    C_B instead of the estimate from the element sets (sigma unknown)."""
+    C_B instead of the estimate from the element sets (sigma unknown). ``cb_method``
+    (``solar-corrected``, the default, or ``seed``) as in the backtest: the density correction of
+    :mod:`leonid_core.drag.solar_correction` in the C_B estimate and the propagation."""
     from leonid_core.io.msfc_files import default_archive
     from leonid_core.spaceweather.forecast_methods import resolve_method
     from leonid_core.spaceweather.msfc import select_issue
-    from leonid_core.spaceweather.solar_forecast import ForecastSpaceWeather
 
     day = mjd_to_iso(at_mjd)[:10]
     t = table[table["epoch_mjd"] <= at_mjd].sort_values("epoch_mjd")
@@ -173,30 +204,23 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
         warnings.append(f"MSFC issue {issue.name} published {issue_age:.0f} days before {day} "
                         f"(threshold {ages.msfc_issue_warn_days:g})")
 
+    correction = correction_for(cb_method)
     if catalog_cb_m2_per_kg is not None:
         cb = catalog_cb_estimate(catalog_cb_m2_per_kg, start, str(norad_id), cb_source)
         cb_end, n_skipped = start, 0
     else:
-        cb, cb_end, n_skipped = cb_from_element_sets(norad_id, t, history, t_obs, lookback_days)
+        cb, cb_end, n_skipped = cb_from_element_sets(norad_id, t, history, t_obs, lookback_days, correction)
     if n_skipped:
         warnings.append(f"{n_skipped} element set(s) after the last observed space-weather day not used for C_B")
 
-    method = resolve_method(solar_forecast)
-    forecast_issue, anchored = issue, None
-    if method == "anchored":
-        from leonid_core.spaceweather.anchored import anchored_forecast
-
-        try:
-            anchored = anchored_forecast(archive, history, start, max_anchor_age_months=None)
-        except ValueError as exc:  # e.g. the last 3 complete observed months are older than the issue's rows
-            raise ForecastNotPossible(f"object {norad_id}: anchored solar-cycle forecast not possible: {exc} "
-                                      "(--solar-forecast msfc uses the MSFC issue as published)") from None
-        forecast_issue = anchored.issue
     cases = sample_cases(norad_id, "predictive", n_dispersed, dispersion)
-    sw = ForecastSpaceWeather(history, forecast_issue, start, cases.flux_k, max_obs_gap_days=np.inf,
-                              max_issue_age_days=None)
+    try:
+        sw, method, anchored = forecast_source(solar_forecast, start, cases.flux_k, archive, history)
+    except ValueError as exc:  # e.g. the last 3 complete observed months are older than the issue's rows
+        raise ForecastNotPossible(f"object {norad_id}: {resolve_method(solar_forecast)} solar-cycle forecast not "
+                                  f"possible: {exc} (--solar-forecast msfc uses the MSFC issue as published)") from None
     res = propagate(mean_elements_from_row(row), start, cb.cb_m2_per_kg, sw, scale=cases.scale,
-                    case=np.arange(cases.n_cases), max_days=max_days)
+                    case=np.arange(cases.n_cases), max_days=max_days, density_factor=correction)
     d = np.where(res.status == STATUS_DEORBITED, res.deorbit_mjd, np.nan)
     inputs = {
         "element_sets_file": source_file, "element_set_epoch": mjd_to_iso(start), "element_set_age_days": tle_age,
@@ -208,6 +232,7 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
         "space_weather_age_days": sw_age, "forecast_gap_days": max(sw_gap, 0.0),
         "msfc_issue": issue.name, "msfc_issue_published": mjd_to_iso(issue.published_mjd())[:10],
         "msfc_issue_age_days": issue_age, "dispersion": float(dispersion), "solar_forecast": method,
+        "cb_method": cb_method,
     }
     if anchored is not None:
         inputs["anchored_forecast"] = anchored.describe()
