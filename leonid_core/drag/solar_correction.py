@@ -142,14 +142,15 @@ class SolarDensityCorrection:
         t2 = np.asarray(t2_mjd, float)
         if t1.size == 0:
             return np.zeros(0)
-        # one uniform grid in pair-relative time, fine enough for the longest pair (4 a day)
-        n = max(2, int(np.ceil(float(np.max(t2 - t1)) * _PAIR_SAMPLES_PER_DAY)) + 1)
-        frac = np.linspace(0.0, 1.0, n)
-        t = t1[:, None] + frac[None, :] * (t2 - t1)[:, None]  # (pairs, n)
+        # each pair its own uniform grid, 4 nodes a day (ragged, flattened: one driver lookup)
+        size = np.maximum(2, np.ceil((t2 - t1) * _PAIR_SAMPLES_PER_DAY).astype(np.int64) + 1)
+        pair = np.repeat(np.arange(t1.size), size)
+        node = np.arange(pair.size) - np.repeat(np.cumsum(size) - size, size)
+        last = np.repeat(size - 1, size)
+        t = t1[pair] + (node / last) * (t2 - t1)[pair]
+        w = np.where((node == 0) | (node == last), 0.5, 1.0) / last  # trapezoid mean
         fac = self.factor(t, space_weather.msis_inputs(t).f107a)
-        w = np.full(n, 1.0 / (n - 1))
-        w[[0, -1]] *= 0.5  # trapezoid mean
-        return fac @ w
+        return np.bincount(pair, weights=fac * w, minlength=t1.size)
 
 
 def design_terms(t_mjd, f107a_sfu, limits: SolarDensityCorrection | None = None) -> np.ndarray:
