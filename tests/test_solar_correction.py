@@ -218,3 +218,19 @@ def test_methods_differ_on_a_real_object(sample_setup):
     c = predict_object(setup, "historical", 0.0, 0, hist, cb_method="solar-corrected",
                        coefficients=(0.8, 0.1, 0, 0, 0)).predictions
     assert s["predicted_mjd"].iat[0] != c["predicted_mjd"].iat[0]
+
+
+def test_auto_dispersion_is_one_table_per_method_and_scenario():
+    from flows.commands.backtest import parse_dispersions
+    from leonid_core.backtest.dispersion import AUTO_DISPERSION, SCENARIOS, auto_dispersion
+    from leonid_core.drag.solar_correction import CB_METHODS
+
+    assert parse_dispersions("auto") is None  # the CLI then asks auto_dispersion per scenario
+    assert set(AUTO_DISPERSION) == set(CB_METHODS)
+    for m in CB_METHODS:
+        for s in SCENARIOS:
+            assert auto_dispersion(s, m) == AUTO_DISPERSION[m][s] > 0
+    assert auto_dispersion("historical", "solar-corrected") == 0.25
+    assert auto_dispersion("historical", "seed") == 0.35
+    with pytest.raises(ValueError, match="C_B method"):
+        auto_dispersion("historical", "magic")

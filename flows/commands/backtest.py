@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from leonid_core.backtest.dispersion import auto_dispersion
 from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
 
-#: the whitepaper's CvM-calibrated dispersions (used when --dispersion is 'auto')
-WHITEPAPER_DISPERSION = {"perfect": 0.08, "historical": 0.25, "predictive": 0.10}
 SCENARIO_CHOICES = ("perfect", "historical", "predictive", "all")
 
 
@@ -33,7 +32,8 @@ def register(sub) -> None:
                    help="perfect, historical, predictive, all, or a comma list (default all)")
     p.add_argument("--dispersion", default="auto", metavar="D",
                    help="drag dispersion d, or a comma list (a sweep; the CvM-optimal d is reported), "
-                        "or 'auto' = the whitepaper's calibrated d per scenario (8/25/10 %%)")
+                        "or 'auto' = the d per scenario and C_B method calibrated by CvM on the shared decayed objects "
+                        "(leonid_core.backtest.dispersion.AUTO_DISPERSION)")
     p.add_argument("--cases", type=int, default=20, help="dispersed cases per object (default 20)")
     p.add_argument("--predictive-cases", type=int, default=100,
                    help="dispersed cases for the predictive scenario (default 100, as the whitepaper)")
@@ -120,11 +120,11 @@ def run(args) -> int:
     summaries = []
     if dispersions is None and args.lookback_study:
         raise ValueError("--lookback-study needs an explicit --dispersion sweep (e.g. 0.1,0.2,0.3,0.4)")
-    if dispersions is None:  # whitepaper d per scenario: one flow run per scenario, same store
+    if dispersions is None:  # the auto d per scenario: one flow run per scenario, same store
         for s in scenarios:
             out = args.out if len(scenarios) == 1 else str(Path(args.out) / s)
             summaries.append(_run(args, {**common, "out": out, "scenarios": [s],
-                                         "dispersions": [WHITEPAPER_DISPERSION[s]]}))
+                                         "dispersions": [auto_dispersion(s, args.cb_method)]}))
         summary = _merge(summaries, args.out)
     else:
         summary = _run(args, {**common, "scenarios": scenarios, "dispersions": dispersions})
