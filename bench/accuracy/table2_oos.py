@@ -46,6 +46,7 @@ from leonid_core.backtest.predict import (  # noqa: E402
 from leonid_core.backtest.report import score_predictions  # noqa: E402
 from leonid_core.drag.solar_correction import SolarDensityCorrection  # noqa: E402
 from leonid_core.dynamics.propagator import STATUS_DEORBITED, propagate  # noqa: E402
+from leonid_core.io.msfc_files import default_archive  # noqa: E402
 from leonid_core.timeutil import mjd_to_datetime64  # noqa: E402
 
 SWEEP = {"perfect": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2],
@@ -109,6 +110,7 @@ def run_method(setups, method, coef_for, scenarios, out, log, tag):
                 if scenario == "predictive":
                     for d in SWEEP[scenario]:
                         p = predict_object(s, scenario, d, 100 if args_cases is None else args_cases, history(),
+                                           archive=default_archive(), solar_forecast=SOLAR_FORECAST,
                                            cb_method="seed" if corr is None else "solar-corrected",
                                            coefficients=None if corr is None else corr.coefficients)
                         preds[d].append(p.predictions)
@@ -137,6 +139,7 @@ def run_method(setups, method, coef_for, scenarios, out, log, tag):
 
 
 args_cases = None
+SOLAR_FORECAST = "default"
 
 
 def check(setups, n, log):
@@ -163,8 +166,15 @@ def main(argv=None) -> int:
     ap.add_argument("--predictive-cases", type=int, default=40)
     ap.add_argument("--check", type=int, default=0)
     ap.add_argument("--norad-ids", default=None)
+    ap.add_argument("--every", type=int, default=1, help="only every N-th object (sorted by NORAD id): a subset")
+    ap.add_argument("--predictive-d", default=None, help="comma list of d for the predictive scenario")
+    ap.add_argument("--solar-forecast", default="default", help="predictive scenario's solar-cycle forecast")
     args = ap.parse_args(argv)
     args_cases = args.predictive_cases
+    global SOLAR_FORECAST
+    SOLAR_FORECAST = args.solar_forecast
+    if args.predictive_d:
+        SWEEP["predictive"] = [float(x) for x in args.predictive_d.split(",")]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     logf = open(out / "table2_oos.log", "a")
@@ -178,6 +188,7 @@ def main(argv=None) -> int:
     ids = [int(x) for x in args.norad_ids.split(",")] if args.norad_ids else None
     setups = load_setups(None, ids)
     setups = {k: v for k, v in setups.items() if str(k) in fit["kfold_coefficients"]}
+    setups = {k: setups[k] for k in sorted(setups)[:: args.every]}
     log(f"{len(setups)} objects; terms {args.terms}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     if args.check:
         check(setups, args.check, log)
@@ -196,9 +207,21 @@ def main(argv=None) -> int:
             sub = {k: v for k, v in setups.items() if k in set(tf["test_ids"])}
             coef = {k: tf["coefficients"] for k in sub}
             r = run_method(sub, "solar", coef, scenarios, out, log, f"solar-time{tf['split']}")
-            rs = run_method(sub, "seed", None, scenarios, out, log, f"seed-time{tf['split']}")
             result.setdefault(f"solar-corrected time {tf['split']}", {}).update(r)
-            result.setdefault(f"seed time {tf['split']}", {}).update(rs)
+            # the seed method on the same test objects: its predictions do not depend on the fold
+            for sc in scenarios:
+                rows = []
+                for d in SWEEP[sc]:
+                    f = out / f"table2_oos_seed_{sc}_{d:g}.parquet"
+                    if f.exists():
+                        pr = pd.read_parquet(f)
+                        rows.append(summary_row(pr[pr["norad_id"].isin(sub)]))
+                if rows:
+                    best = min(rows, key=lambda r: (r["cvm"], r["dispersion"]))
+                    result.setdefault(f"seed time {tf['split']}", {})[sc] = {"sweep": rows, "chosen": best}
+                    log(f"{'seed-time' + tf['split']:>22} {sc:<11} d*={100 * best['dispersion']:>4.0f}% "
+                        f"n={best['n_objects']:>3} CRPS {best['median_crps_days']:5.1f} d ({best['median_crps_pct']:4.1f}%) "
+                        f"err {best['median_error_days']:+6.1f} d CvM {best['cvm']:.3f}")
         result_path.write_text(json.dumps(result, indent=1, default=float))
     return 0
 
