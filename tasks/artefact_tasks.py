@@ -249,17 +249,7 @@ def _rebuild_step(compute, stage, code_version, exclude_on, options) -> StageSte
     return StageStep(compute, stage=stage, code_version=code_version, exclude_on=exclude_on, **options)
 
 
-def stage_task(
-    stage: str,
-    code_version: str,
-    *,
-    exclude_on: tuple[type[BaseException], ...] = (),
-    retries: int = 2,
-    retry_delay_seconds: float | Sequence[float] = (2.0, 10.0),
-    task_name: str | None = None,
-    tags: Iterable[str] = (),
-    **task_kwargs: Any,
-) -> Callable[[Callable[..., Mapping[str, Any]]], StageStep]:
+def stage_task(stage: str, code_version: str, **options: Any) -> Callable[[Callable[..., Mapping[str, Any]]], StageStep]:
     """Decorator: make ``compute(store, params, upstream) -> {name: DataFrame | JSON}`` a
     cached stage step (:class:`StageStep`).
 
@@ -267,16 +257,15 @@ def stage_task(
     ``code_version``: bump it whenever the step's numerics change (it is part of the key);
     ``exclude_on``: exception types that exclude one item (reported, not retried);
     ``retries``/``retry_delay_seconds``: Prefect retries, applied to transient I/O only;
-    further ``task_kwargs`` go to ``prefect.task`` (e.g. ``timeout_seconds``).
+    ``task_name``, ``tags``; further keywords go to ``prefect.task`` (e.g. ``timeout_seconds``)
+    -- the ``options`` are :class:`StageStep`'s keyword arguments, with its defaults.
 
     Define steps at module level in an importable module (``tasks/...``) so Dask workers
     can unpickle them by reference.
     """
 
     def deco(compute):
-        return StageStep(compute, stage=stage, code_version=code_version, exclude_on=exclude_on,
-                         retries=retries, retry_delay_seconds=retry_delay_seconds,
-                         task_name=task_name, tags=tags, **task_kwargs)
+        return StageStep(compute, stage=stage, code_version=code_version, **options)
 
     return deco
 

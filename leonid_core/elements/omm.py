@@ -293,15 +293,7 @@ def parse_gp_records(
         if row is None:
             col.skip_other()
             continue
-        if expected_norad_id is not None and row["norad_id"] != expected_norad_id:
-            col.reject(
-                lineno,
-                "object_mismatch",
-                f"element set of NORAD {row['norad_id']} in the history of NORAD {expected_norad_id}",
-                str(row.get("line1") or ""),
-            )
-            continue
-        col.rows.append(row)
+        col.keep(lineno, row, expected_norad_id, str(row.get("line1") or ""))
     return finalize(col)
 
 

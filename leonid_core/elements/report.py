@@ -154,3 +154,12 @@ class Collector:
 
     def skip_other(self) -> None:
         self.report.n_skipped_other += 1
+
+    def keep(self, line: int | None, row: dict, expected_norad_id: int | None, text: str) -> None:
+        """Keep ``row``, unless it belongs to another object than the history's
+        (``expected_norad_id``): then it is quarantined as ``object_mismatch``."""
+        if expected_norad_id is not None and row["norad_id"] != expected_norad_id:
+            self.reject(line, "object_mismatch",
+                        f"element set of NORAD {row['norad_id']} in the history of NORAD {expected_norad_id}", text)
+            return
+        self.rows.append(row)

@@ -386,15 +386,7 @@ def parse_tle_lines(
         if isinstance(row, tuple):
             col.reject(l1no, row[0], row[1], l1)
             return
-        if expected_norad_id is not None and row["norad_id"] != expected_norad_id:
-            col.reject(
-                l1no,
-                "object_mismatch",
-                f"element set of NORAD {row['norad_id']} in the history of NORAD {expected_norad_id}",
-                l1,
-            )
-            return
-        col.rows.append(row)
+        col.keep(l1no, row, expected_norad_id, l1)
 
     for lineno, raw in enumerate(lines, start=1):
         line = clean_line(raw)
