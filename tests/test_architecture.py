@@ -85,3 +85,39 @@ def test_the_checks_see_real_imports():
     mods = _modules()
     assert "leonid_core.spaceweather.msfc" in _imports("leonid_core.io.msfc_files", mods["leonid_core.io.msfc_files"])
     assert len(mods) > 50
+
+
+def _layout_rows() -> dict[str, str]:
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Layout", 1)[1].split("\n\n", 2)[1]
+    rows = {}
+    for line in block.splitlines():
+        m = re.match(r"\| `([^`]+)` \| (.*) \|$", line)
+        if m:
+            rows[m.group(1)] = m.group(2)
+    return rows
+
+
+def test_readme_layout_table_matches_the_tree():
+    """Every leonid_core subpackage has a row naming each of its modules, and every module
+    named in a row of a Python package exists there."""
+    import re
+
+    rows = _layout_rows()
+    subpackages = sorted(p.parent.name for p in CORE.glob("*/__init__.py"))
+    missing_rows = [s for s in subpackages if f"leonid_core/{s}/" not in rows]
+    assert missing_rows == []
+    unnamed, unknown = [], []
+    for sub in subpackages:
+        names = set(re.findall(r"`([a-z_][a-z0-9_]*)`", rows[f"leonid_core/{sub}/"]))
+        modules = {p.stem for p in (CORE / sub).glob("*.py") if p.stem != "__init__"}
+        unnamed += [f"{sub}/{m}" for m in sorted(modules - names)]
+        unknown += [f"{sub}/{n}" for n in sorted(names - modules)]
+    for path in ("leonid_core/", "tasks/", "flows/"):
+        for n in re.findall(r"`([a-z_][a-z0-9_]*)`", rows[path]):
+            if not ((ROOT / path / f"{n}.py").exists() or (ROOT / path / n).is_dir() or (ROOT / n).is_dir()
+                    or n == "prefect"):
+                unknown.append(f"{path}{n}")
+    assert unnamed == [] and unknown == []
