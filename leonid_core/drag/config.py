@@ -11,7 +11,7 @@ class CbPairConfig:
     """Sampling and screening settings for :func:`leonid_core.drag.estimation.instantaneous_cb`
     (the rules are in that module's docstring)."""
 
-    samples_per_orbit: int = 48
+    samples_per_orbit: int = 24
     max_orbits_per_pair: int = 24
     min_interval_days: float = 0.5
     max_interval_days: float = 21.0
@@ -32,5 +32,5 @@ class CbPairConfig:
     #: of the mean elements, as a mean-element propagator sees it; for consistency
     #: studies with such a propagator)
     path: str = "sgp4"
-    #: pairs per pymsis batch (memory bound: ~1152 samples per pair)
+    #: pairs per pymsis batch (memory bound: <= 576 samples per pair)
     chunk_pairs: int = 1500

@@ -40,11 +40,13 @@ Two estimates live here (the noisy trace is cleaned and reduced to one number by
      above the Brouwer mean a in LEO: ~7 % in density at 400 km), which is where the
      object flies; ``CbPairConfig.path="mean_kepler"`` samples the bare mean ellipse
      instead, for consistency studies with propagators that omit that term.
-   * Sampling: whole orbits, ``samples_per_orbit`` (48: 1/48 orbit ~ 113 s at 90 min,
+   * Sampling: whole orbits, ``samples_per_orbit`` (24: 1/24 orbit ~ 225 s at 90 min,
      enough for the day/night and perigee structure; trapezoid sums of a smooth periodic
-     function converge fast) per orbit; every orbit in the interval up to
+     function converge fast: against 48 per orbit, the cold 30-object historical backtest
+     moved by a median 0.013 d per prediction at 1.41x less CPU, bench/cost_per_object.py)
+     per orbit; every orbit in the interval up to
      ``max_orbits_per_pair`` (24), beyond that 24 whole orbits evenly spread over the
-     interval (stratified sampling: caps the cost at 1152 samples per pair while still
+     interval (stratified sampling: caps the cost at 576 samples per pair while still
      sampling every ~7 h of a weekly gap, finer than the daily F10.7 and comparable to
      the 3-hour ap). NRLMSISE-00 with the actual space weather at every sample; all
      samples of a chunk of pairs go to pymsis in ONE call (SGP4 is one C-level
