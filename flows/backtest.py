@@ -15,7 +15,7 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.backtest.cb_source import CB_SOURCES, check_cb_source
+from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, CB_SOURCES, check_cb_source
 from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
 from leonid_core.spaceweather.forecast_methods import resolve_method
 from leonid_core.store.steps import RunCounter
@@ -95,7 +95,8 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
                                        best["cases"], sw_params["space_weather_file"],
                                        out_dir / "example_propagation.png", lookback_days,
                                        catalog_cb=catalog.get(nid) if best["cb_source"] != "tle" else None,
-                                       solar_forecast=solar_forecast, cb_method=cb_method)
+                                       solar_forecast=solar_forecast,
+                                       cb_method=cb_method if best["cb_source"] == "tle" else CATALOG_CB_METHOD)
 
     study = []
     for lb in lookback_study or []:

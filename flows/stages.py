@@ -134,7 +134,8 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
 
     ``cb_source`` other than ``tle`` (e.g. ``discos``): only the objects of ``catalog_cb``
     ({norad_id: C_B [m^2/kg]}), each with its catalog C_B in its key (the caller reports the
-    objects without one); the TLE keys stay as they were.
+    objects without one) and plain NRLMSISE-00 (``CATALOG_CB_METHOD``, not ``cb_method``);
+    the TLE keys stay as they were.
     """
     sw_key, sw_in = bt.split_sw(sw_params or bt.space_weather_params(), store)
     if scenario == "predictive":
@@ -148,7 +149,10 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
     if cb_source == "tle":
         objects = [(nid, k, params, "") for nid, k in sorted(cb_keys.items())]
     else:
-        objects = [(nid, k, {**params, "cb_source": cb_source, "catalog_cb_m2_per_kg": float(catalog_cb[nid])},
+        from leonid_core.backtest.cb_source import CATALOG_CB_METHOD
+
+        objects = [(nid, k, {**params, "cb_source": cb_source, "catalog_cb_m2_per_kg": float(catalog_cb[nid]),
+                             "cb_method": CATALOG_CB_METHOD},
                     f":{cb_source}") for nid, k in sorted(cb_keys.items()) if nid in (catalog_cb or {})]
     items = [{"params": p, "inputs": sw_in, "upstream": {"cb": k}, "item": f"{nid}:{scenario}:{dispersion:g}{tag}"}
              for nid, k, p, tag in objects]

@@ -154,7 +154,15 @@ def test_cb_sources_share_set_ups_and_the_comparison_is_recomputable(tmp_path):
                  "test_set_sma_traces.png", "test_set_characteristics.png", "table2.md"):
         assert (out / name).is_file(), name
 
-    # catalog C_B = 2.2 xSectAvg / mass; larger C_B -> earlier nominal decay, from the same start
+    # the catalog C_B is propagated against plain NRLMSISE-00, whatever C_B method the TLE runs use
+    from leonid_core.store.artefact_store import ArtefactStore
+
+    st = ArtefactStore(common["artefacts"])
+    methods = {(m["params"].get("cb_source", "tle"), m["params"]["cb_method"])
+               for m in (st.read_meta("propagate", k) for k in st.keys("propagate"))}
+    assert methods == {("tle", "solar-corrected"), ("discos", "seed")}
+
+    # catalog C_B = 2.2 xSectAvg / mass, from the same start state and truth
     pred = pd.read_parquet(out / "predictions.parquet")
     raw = pd.read_parquet(DISCOS).set_index("satno")
     nominal = pred[pred["case"] == 0].set_index(["cb_source", "norad_id"])
@@ -162,7 +170,6 @@ def test_cb_sources_share_set_ups_and_the_comparison_is_recomputable(tmp_path):
         d, t = nominal.loc[("discos", nid)], nominal.loc[("tle", nid)]
         assert d["cb_m2_per_kg"] == pytest.approx(2.2 * raw.loc[nid, "xSectAvg"] / raw.loc[nid, "mass"], rel=1e-12)
         assert d["start_mjd"] == t["start_mjd"] and d["truth_mjd"] == t["truth_mjd"]
-        assert np.sign(d["predicted_mjd"] - t["predicted_mjd"]) == -np.sign(d["cb_m2_per_kg"] - t["cb_m2_per_kg"])
 
     # the comparison's numbers are recomputable from predictions.parquet
     c = json.loads((out / "cb_comparison.json").read_text())["cb_comparison"][0]

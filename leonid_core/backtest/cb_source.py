@@ -20,6 +20,10 @@ import math
 from leonid_core.drag.filtering import CbEstimate
 
 CB_SOURCES = ("tle", "discos")
+#: density model a catalog C_B is propagated against: plain NRLMSISE-00 (``seed``), as DRAMA does
+#: with it -- a catalog C_B is a physical Cd A / m; the solar-activity density correction belongs
+#: to C_B estimated against that corrected density, whatever ``--cb-method`` the TLE runs use
+CATALOG_CB_METHOD = "seed"
 DEFAULT_CB_SOURCE = "tle"
 #: label of the catalog rows in reports (Table 2)
 CB_SOURCE_LABELS = {"tle": "TLE C_B (estimated from element sets)",
