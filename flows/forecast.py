@@ -57,6 +57,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     ingested = stages.ingest_stage(executor, store, counter, histories, ids or None)
     sw_key, sw_in = bt.split_sw(bt.space_weather_params(space_weather_file), store)
     sw_in = {**sw_in, **bt.msfc_inputs(store)}
+    msfc_sha = bt.msfc_archive_sha()  # in the keys: a new or changed MSFC issue recomputes
     catalog, discos_summary = None, None
     if check_cb_source(cb_source) != "tle":
         catalog, discos_summary = stages.discos_cb_stage(counter, {n: v["key"] for n, v in ingested.items()}, discos,
@@ -65,6 +66,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
                          "lookback_days": lookback_days, "tle_warn_days": float(tle_warn_days),
                          "space_weather_warn_days": float(space_weather_warn_days), "cb_method": cb_method,
                          "solar_forecast": resolve_method(solar_forecast), **sw_key,
+                         "msfc_archive_sha": msfc_sha,
                          **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid]})},
               "inputs": {**sw_in, "history_file": v.get("path")}, "upstream": {"ingest": v["key"]}, "item": str(nid)}
              for nid, v in sorted(ingested.items()) if catalog is None or nid in catalog]

@@ -146,6 +146,7 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
         from leonid_core.spaceweather.forecast_methods import resolve_method
 
         params["solar_forecast"] = resolve_method(solar_forecast)
+        params["msfc_archive_sha"] = bt.msfc_archive_sha()  # a new or changed issue recomputes
     if cb_source == "tle":
         objects = [(nid, k, params, "") for nid, k in sorted(cb_keys.items())]
     else:

@@ -92,13 +92,25 @@ def msfc_inputs(store: ArtefactStore) -> dict:
     their default archive); for a remote store the archive folders published to it."""
     if store.local:
         return {}
-    from leonid_core.io.cache import resolve_cache_dir
-    from leonid_core.io.msfc_files import packaged_archive_dir
+    from leonid_core.io.msfc_files import archive_dirs
     from leonid_core.store.inputs import publish_dir
 
-    cache = resolve_cache_dir("msfc")
-    dirs = [packaged_archive_dir()] + ([cache] if cache.is_dir() else [])
-    return {"msfc_archive": [publish_dir(store, d) for d in dirs]}
+    return {"msfc_archive": [publish_dir(store, d) for d in archive_dirs()]}
+
+
+def msfc_archive_sha() -> str:
+    """Content id (16 hex) of the MSFC archive this machine reads (every issue file's name and
+    bytes, packaged and downloaded): part of the predictive keys, so a newly downloaded or
+    changed issue recomputes the predictive artefacts instead of reusing ones built without it."""
+    import hashlib
+
+    from leonid_core.io.msfc_files import archive_dirs
+
+    h = hashlib.sha256()
+    for d in archive_dirs():
+        for f in sorted(p for p in d.iterdir() if p.is_file()):
+            h.update(f"{f.name}\0{file_fingerprint(f)}\n".encode())
+    return h.hexdigest()[:16]
 
 
 # --------------------------------------------------------------------------- stages

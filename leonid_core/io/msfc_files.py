@@ -229,12 +229,15 @@ def default_archive() -> MsfcArchive:
     The parse is cached and re-done only when a folder's listing changes (its
     modification time), so a backtest over many objects parses the 325 files once.
     """
-    dirs = [packaged_archive_dir()]
-    cache = resolve_cache_dir("msfc")
-    if cache.is_dir():
-        dirs.append(cache)
-    key = tuple((str(d), d.stat().st_mtime_ns) for d in dirs)
+    key = tuple((str(d), d.stat().st_mtime_ns) for d in archive_dirs())
     return _cached_archive(key)
+
+
+def archive_dirs() -> list[Path]:
+    """The folders the default archive reads: the packaged issues, then the download cache
+    (when it exists). One rule for :func:`default_archive` and the artefact keys."""
+    cache = resolve_cache_dir("msfc")
+    return [packaged_archive_dir()] + ([cache] if cache.is_dir() else [])
 
 
 @functools.lru_cache(maxsize=4)
