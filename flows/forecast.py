@@ -36,7 +36,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
 
     ``cb_source="discos"``: C_B = 2.2 xSectAvg / mass from the DISCOS table ``discos`` instead of
     the TLE estimate (objects without mass/area are listed as not forecast, with the reason)."""
-    from leonid_core.backtest.cb_source import check_cb_source
+    from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, check_cb_source
     from flows.ingest import fetch_latest_histories
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
@@ -67,7 +67,8 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
                          "space_weather_warn_days": float(space_weather_warn_days), "cb_method": cb_method,
                          "solar_forecast": resolve_method(solar_forecast), **sw_key,
                          "msfc_archive_sha": msfc_sha,
-                         **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid]})},
+                         **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid],
+                                                         "cb_method": CATALOG_CB_METHOD})},
               "inputs": {**sw_in, "history_file": v.get("path")}, "upstream": {"ingest": v["key"]}, "item": str(nid)}
              for nid, v in sorted(ingested.items()) if catalog is None or nid in catalog]
     res = executor.map_steps(forecast_object_step, store, items, counter=counter, progress_key="forecast-progress",
