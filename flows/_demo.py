@@ -85,10 +85,17 @@ def demo(executor, artefacts: str | None, altitudes_km: list[float], work_second
 
 
 @flow(name="leonid-demo", task_runner=default_task_runner())
-def demo_flow(altitudes_km: list[float], artefacts: str | None = None, work_seconds: float = 0.0,
+def demo_flow(altitudes_km: list[float], artefacts: str = "", work_seconds: float = 0.0,
               batch_size: int = 1) -> dict:
-    """Prefect flow of :func:`demo` on the flow's task runner."""
-    return demo(PrefectExecutor(), artefacts, altitudes_km, work_seconds, batch_size)
+    """Seconds-long check of an installation: two tiny stages through the artefact store.
+
+    Args:
+        altitudes_km: Circular-orbit altitudes [km]; below 100 km an orbit is excluded with its reason.
+        artefacts: Artefact store directory. Empty: $LEONID_ARTEFACTS, else the per-user cache folder.
+        work_seconds: Extra wall time per orbit [s] (to mimic a costly task).
+        batch_size: Orbits per task.
+    """
+    return demo(PrefectExecutor(), artefacts or None, altitudes_km, work_seconds, batch_size)
 
 
 def demo_direct(altitudes_km: list[float], artefacts: str | None = None, work_seconds: float = 0.0,

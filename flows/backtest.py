@@ -3,126 +3,175 @@
 ingest -> cb (set-up) -> for each scenario and dispersion: propagate -> score, then the run's
 outputs (OUTDIR: predictions.parquet, scores.parquet, summary.json, figures, table2.md).
 Every stage step is a cached artefact, so changing the dispersion recomputes only
-propagation and scoring, and adding an object computes only that object.
+propagation and scoring, and adding an object computes only that object. What is reported
+(chosen d, Table 2, the lookback study, the example object, the summary) is decided by
+:mod:`leonid_core.backtest.run_report`; scenarios and defaults come from
+:mod:`leonid_core.backtest.scenarios` (the CLI and the deployments use the same).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
+from typing import Literal
 
 from prefect import flow
 
 from flows import stages
+from flows.propagate import SolarForecast
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, CB_SOURCES, check_cb_source
-from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
-from leonid_core.spaceweather.forecast_methods import resolve_method
+from leonid_core.backtest import run_report as rr
+from leonid_core.backtest import scenarios as S
+from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, CB_SOURCES
+from leonid_core.backtest.scenarios import ScenarioChoice, Stage
+from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
+from leonid_core.errors import UsageError
+from leonid_core.spaceweather.forecast_methods import METHOD_CHOICES, resolve_method
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from tasks import report_tasks as rep
 from tasks.cb_comparison_tasks import comparison_table2, run_name, write_cb_comparisons
 from tasks.testset_tasks import write_test_set
 
-STAGES = ["ingest", "cb", "propagate", "score"]
+REPORT_KEY = "backtest-report"
+OUTPUTS_KEY = "backtest-outputs"
 
 
-def backtest(executor, histories: str | None = None, out: str | None = None, scenarios=("historical",), dispersions=(0.08,),
-             cases: int = 20, predictive_cases: int | None = None, lookback_days: float = 30.0,
-             lead_days: float = 365.0, n_boot: int = 100, norad_ids=None, artefacts: str | None = None,
-             figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
-             discos: str | None = None, compare_cb_sources: bool = False,
-             refresh: list[str] | None = None, solar_forecast: str = "default",
+def check_parameters(histories: str, scenarios, dispersions, cases: int, predictive_cases: int,
+                     lookback_days: float, lead_days: float, n_boot: int, lookback_study,
+                     space_weather_file: str, cb_source: str = "tle", discos: str = "",
+                     compare_cb_sources: bool = False, solar_forecast: str = "default",
+                     cb_method: str = DEFAULT_CB_METHOD) -> list[str]:
+    """Validate a backtest's parameters before anything runs (runs triggered from the UI
+    are not checked by the CLI); returns the resolved scenarios. Raises UsageError."""
+    try:
+        names = S.resolve_scenarios(scenarios)
+    except ValueError as exc:
+        raise UsageError(f"scenarios: {exc}") from None
+    for name, v, lo in (("cases", cases, 1), ("predictive_cases", predictive_cases, 1), ("n_boot", n_boot, 1)):
+        if int(v) != v or v < lo:
+            raise UsageError(f"{name} must be an integer >= {lo}, got {v!r}")
+    for name, v in (("lookback_days", lookback_days), ("lead_days", lead_days)):
+        if not (math.isfinite(v) and v > 0):
+            raise UsageError(f"{name} must be a finite number of days > 0, got {v!r}")
+    bad = [d for d in dispersions or [] if not (math.isfinite(d) and 0 <= d < 10)]
+    if bad:
+        raise UsageError(f"dispersions are fractions in [0, 10) (0.25 = 25 %), got {bad[0]!r}")
+    if lookback_study and len(dispersions or []) < 2:
+        raise UsageError("lookback_study needs a dispersion sweep (two or more dispersions)")
+    bad = [x for x in lookback_study or [] if not (math.isfinite(x) and x > 0)]
+    if bad:
+        raise UsageError(f"lookback_study windows must be > 0 days, got {bad[0]!r}")
+    if histories:
+        p = Path(histories)
+        if not (p / "index.csv").is_file():
+            raise UsageError(f"histories {histories}: no index.csv there (a histories directory holds "
+                             "index.csv and histories/<norad_id>.tle|.csv|.json)")
+    if space_weather_file and not Path(space_weather_file).is_file():
+        raise UsageError(f"space_weather_file {space_weather_file}: no such file")
+    if solar_forecast not in METHOD_CHOICES:
+        raise UsageError(f"solar_forecast {solar_forecast!r}: choose from {', '.join(METHOD_CHOICES)}")
+    if cb_method not in CB_METHODS:
+        raise UsageError(f"cb_method {cb_method!r}: choose from {', '.join(CB_METHODS)}")
+    if cb_source not in CB_SOURCES:
+        raise UsageError(f"cb_source {cb_source!r}: choose from {', '.join(CB_SOURCES)}")
+    if (cb_source != "tle" or compare_cb_sources) and not discos:
+        raise UsageError("cb_source discos and compare_cb_sources need discos (a DISCOS object table)")
+    if discos and not Path(discos).is_file():
+        raise UsageError(f"discos {discos}: no such file")
+    return names
+
+
+def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), dispersions=(),
+             cases: int = S.DEFAULT_CASES, predictive_cases: int = S.DEFAULT_PREDICTIVE_CASES,
+             lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
+             n_boot: int = S.DEFAULT_N_BOOT, norad_ids=(), artefacts: str = "", space_weather_file: str = "",
+             figures: bool = True, lookback_study=(), refresh=(), cb_source: str = "tle", discos: str = "",
+             compare_cb_sources: bool = False, solar_forecast: str = "default",
              cb_method: str = DEFAULT_CB_METHOD) -> dict:
-    """Run the backtest on ``executor`` (see module docstring); returns the summary dict.
-
-    ``solar_forecast``: the predictive scenario's solar-cycle forecast method (msfc, anchored,
-    default = anchored; :mod:`leonid_core.spaceweather.forecast_methods`).
-
-    ``cb_source``: ``tle`` (C_B estimated from the element sets) or ``discos`` (2.2 xSectAvg /
-    mass from the DISCOS table ``discos``; objects without mass/area excluded with the reason).
-    ``compare_cb_sources``: both sources in one run over the same set-ups, plus the comparison
-    report (``cb_comparison.*``: per-object CRPS of both, the ratio of median CRPS, Table 2 rows).
-    ``artefacts``: the artefact store, a directory or an fsspec URL (``s3://BUCKET/PREFIX``);
-    ``refresh``: stages recomputed even when their artefacts are committed and intact.
-
-    ``lookback_study``: C_B lookback windows [days] for the whitepaper's Figure 11 study: the
-    historical scenario with each window over the same dispersion sweep, each at its
-    CvM-optimal d (written to ``lookback_study.json`` and ``lookback_study.png``).
-    """
+    """Run the backtest on ``executor``; returns the run summary (also OUT/summary.json).
+    Parameters as :func:`backtest_flow`; empty strings / lists mean the documented default."""
     t0 = time.perf_counter()
-    store = stages.open_store(artefacts, refresh)
-    histories = str(histories or stages.embedded_sample_dir())
-    if out is None:  # e.g. a run triggered from the UI without an output folder
-        out = str(stages.default_runs_dir(store) / time.strftime("backtest-%Y%m%dT%H%M%SZ", time.gmtime()))
-    counter = RunCounter(STAGES)
+    names = check_parameters(histories, scenarios, dispersions, cases, predictive_cases, lookback_days,
+                             lead_days, n_boot, lookback_study, space_weather_file, cb_source, discos,
+                             compare_cb_sources, solar_forecast, cb_method)
+    store = stages.open_store(artefacts or None, refresh)
+    hist_dir = str(Path(histories or stages.embedded_sample_dir()).resolve())
+    out = str(Path(out).resolve()) if out else str(
+        stages.default_runs_dir(store) / time.strftime("backtest-%Y%m%dT%H%M%SZ", time.gmtime()))
+    parameters = {"histories": hist_dir, "out": out, "scenarios": names, "dispersions": list(dispersions) or "auto",
+                  "cases": int(cases), "predictive_cases": int(predictive_cases),
+                  "lookback_days": float(lookback_days), "lead_days": float(lead_days), "n_boot": int(n_boot),
+                  "norad_ids": list(norad_ids) or "all", "lookback_study": list(lookback_study),
+                  "refresh": list(refresh), "figures": bool(figures),
+                  "cb_source": "tle,discos" if compare_cb_sources else cb_source, "discos": discos or None,
+                  "solar_forecast": resolve_method(solar_forecast), "cb_method": cb_method}
     log = executor.logger()
-    sw_params = bt.space_weather_params()
-    ingested = stages.ingest_stage(executor, store, counter, histories, norad_ids)
+    log.info("backtest: outputs go to %s (report artifact %r when done)", out, REPORT_KEY)
+    if executor.uses_prefect:
+        from tasks.artefact_tasks import publish_markdown
+
+        publish_markdown(f"# Backtest outputs\n\nOutput folder: `{out}`\n\nReport artifact: `{REPORT_KEY}` "
+                         "(written when the run completes)\n", key=OUTPUTS_KEY,
+                         description="Where this backtest run writes its outputs")
+    counter = RunCounter(S.STAGES)
+    sw_params = bt.space_weather_params(space_weather_file or None)
+    ingested = stages.ingest_stage(executor, store, counter, hist_dir, list(norad_ids) or None)
     cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days, sw_params)
     log.info("backtest: %d objects ingested, %d set up", len(ingested), len(cb_keys))
-    sources = list(CB_SOURCES) if compare_cb_sources else [check_cb_source(cb_source)]
+    sources = list(CB_SOURCES) if compare_cb_sources else [cb_source]
     catalog, discos_summary = (stages.discos_cb_stage(counter, cb_keys, discos) if "discos" in sources
                                else ({}, None))
-    runs: dict[str, list] = {}
+    plan = {s: S.dispersions_for(s, dispersions, cb_method) for s in names}
+    n_points = (sum(len(ds) for ds, _ in plan.values()) * len(sources)
+                + len(lookback_study) * len(dispersions))
+    stages.expect(executor, "propagate", n_points * len(cb_keys))
+    stages.expect(executor, "score", n_points)
+    runs: dict[str, dict] = {}
     for src in sources:
-        for scenario in scenarios:
-            n = int(predictive_cases) if (scenario == "predictive" and predictive_cases) else int(cases)
+        for scenario, (ds, choice) in plan.items():
+            n = S.cases_for(scenario, cases, predictive_cases)
             name = run_name(scenario, src, len(sources) > 1)
-            runs[name] = []
-            for d in dispersions:
-                pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n,
-                                            lookback_days, sw_params, catalog_cb=catalog, cb_source=src,
-                                            solar_forecast=solar_forecast, cb_method=cb_method)
+            runs[name] = {"scenario": scenario, "cb_source": src, "choice": choice, "entries": []}
+            for d in ds:
+                pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n, lookback_days,
+                                            sw_params, catalog_cb=catalog, cb_source=src,
+                                            solar_forecast=solar_forecast,
+                                   cb_method=cb_method if res.get("cb_source", "tle") == "tle" else CATALOG_CB_METHOD)
                 sk = stages.score_stage(executor, store, counter, pk, scenario, float(d), n_boot, cb_source=src)
-                runs[name].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk, "cases": n,
-                                   "cb_source": src})
-                log.info("backtest: %s d=%g (C_B %s): %d objects scored", scenario, d, src, len(pk))
-
-    def example(out_dir: Path) -> None:
-        """Figure 8: the object with the median CRPS, first scenario, at its CvM-optimal d."""
-        name = next(iter(runs), None)
-        entries = [e for e in runs.get(name, []) if e["score_key"]]
-        if not entries:
-            return
-        best = min(entries, key=lambda e: (store.read_json("score", e["score_key"], "summary")["cvm"],
-                                           e["dispersion"]))
-        scenario = store.read_json("score", best["score_key"], "summary")["scenario"]
-        sc = store.read_table("score", best["score_key"], "scores")
-        mid = sc.iloc[(sc["crps_days"] - sc["crps_days"].median()).abs().argsort().iloc[0]]
-        nid = int(mid["norad_id"])
-        rep.example_propagation_figure(store, cb_keys[nid], scenario, best["dispersion"],
-                                       best["cases"], sw_params["space_weather_file"],
-                                       out_dir / "example_propagation.png", lookback_days,
-                                       catalog_cb=catalog.get(nid) if best["cb_source"] != "tle" else None,
-                                       solar_forecast=solar_forecast,
-                                       cb_method=cb_method if best["cb_source"] == "tle" else CATALOG_CB_METHOD)
+                runs[name]["entries"].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk,
+                                              "cases": n, "cb_source": src})
+                log.info("backtest: %s d=%g (%s, C_B %s): %d objects scored", scenario, d, choice, src, len(pk))
 
     study = []
-    for lb in lookback_study or []:
+    for lb in lookback_study:
         sweep = []
         for d in dispersions:
+            label = f"historical lookback {lb:g} d, d={d:g}"
             pk = stages.propagate_stage(executor, store, counter, cb_keys, "historical", float(d), int(cases),
-                                        float(lb), sw_params, cb_method=cb_method)
+                                        float(lb), sw_params, cb_method=cb_method, label=label)
             sk = stages.score_stage(executor, store, counter, pk, "historical", float(d), n_boot,
                                     label=f"lookback{lb:g}:{d:g}")
             if sk:
                 sweep.append(store.read_json("score", sk, "summary"))
         if sweep:
-            best = rep.choose_dispersion(sweep)
-            study.append({"lookback_days": float(lb), "label": f"{lb:g} d",
-                          **{k: best[k] for k in rep.SUMMARY_FIELDS},
-                          "sweep": [{k: x[k] for k in rep.SUMMARY_FIELDS} for x in sweep]})
+            study.append(rr.lookback_study_entry(lb, sweep))
 
-    outputs = rep.write_backtest_outputs(store, out, runs, figures=figures, example_history=example,
-                                         cb_keys=cb_keys)
+    outputs = rep.write_backtest_outputs(store, out, runs, figures=figures, cb_keys=cb_keys)
+    per = outputs["per_scenario"]
+    if figures and per:
+        _example_figure(store, per, cb_keys, sw_params, Path(out), lookback_days, catalog, solar_forecast,
+                        cb_method)
     test_set = write_test_set(store, out, ingested, cb_keys, catalog, figures=figures)
-    comparison = []
+    table2, comparison = rr.table2_rows(per), []
     if compare_cb_sources:
-        comparison = write_cb_comparisons(store, out, scenarios, outputs["per_scenario"], n_boot=n_boot,
-                                          figures=figures)
-        outputs["table2"] = comparison_table2(outputs["table2"], comparison)
-        rep.write_table2(out, outputs["table2"])
+        comparison = write_cb_comparisons(store, out, names, per, n_boot=n_boot, figures=figures)
+        for c in comparison:  # each source at its run's d, chosen as that run chose it
+            for row in c["table2"]:
+                row["dispersion_choice"] = per[run_name(row["scenario"], row["cb_source"], True)]["dispersion_choice"]
+        table2 = comparison_table2(table2, comparison)
+        rep.write_table2(out, table2)
     if study:
         rep.summary_json(Path(out) / "lookback_study.json", {"lookback_study": study})
         if figures:
@@ -132,80 +181,119 @@ def backtest(executor, histories: str | None = None, out: str | None = None, sce
 
             plot_lookback_study(pd.DataFrame(study), Path(out) / "lookback_study.png",
                                 title="C_B lookback window (historical scenario, CvM-optimal d)")
-    per = outputs["per_scenario"]
-    head = per[scenarios[0]]["chosen"] if scenarios and scenarios[0] in per else {}
-    summary = {
-        **counter.summary(),
-        **{k: head.get(k) for k in rep.SUMMARY_FIELDS},
-        "cases": int(cases),
-        "excluded": [{"norad_id": int(e["item"].split(":")[0]) if str(e["item"]).split(":")[0].isdigit()
-                      else e["item"], "reason": e["reason"], "stage": e["stage"]} for e in counter.excluded],
-        "n_excluded": len(counter.excluded),
-        "n_objects_ingested": len(ingested),
-        "n_objects_set_up": len(cb_keys),
-        "scenarios": {s: {"chosen": v["chosen"], "sweep": v["sweep"],
-                          "propagation_compute_s": v["propagation_compute_s"]} for s, v in per.items()},
-        "objects": outputs["objects"],
-        "table2": outputs["table2"],
-        "lookback_days": float(lookback_days),
-        "cb_source": "tle,discos" if compare_cb_sources else sources[0],
-        "discos": discos_summary,
-        "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
-        "test_set": test_set,
-        "solar_forecast": resolve_method(solar_forecast),
-        "cb_method": cb_method,
-        "lookback_study": [{k: v for k, v in r.items() if k != "sweep"} for r in study],
-        "lead_days": float(lead_days),
-        "space_weather": sw_params,
-        "runtime_s": time.perf_counter() - t0,
-        "histories": str(Path(histories).resolve()),
-        "artefacts": store.url,
-        "out": str(out),
-    }
-    summary["excluded"] = _dedupe_exclusions(summary["excluded"])
+    summary = rr.run_summary(
+        parameters=parameters, counts=counter.summary(), per_scenario=per, objects=outputs["objects"],
+        n_ingested=len(ingested), n_set_up=len(cb_keys), study=study, space_weather=sw_params,
+        runtime_s=time.perf_counter() - t0, table2=table2,
+        extra={"cb_source": parameters["cb_source"], "discos": discos_summary,
+               "solar_forecast": parameters["solar_forecast"], "cb_method": cb_method,
+               "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
+               "test_set": test_set},
+        paths={"histories": hist_dir, "artefacts": str(store.url), "out": out})
     rep.summary_json(Path(out) / "summary.json", summary)
     if executor.uses_prefect:
-        from tasks.artefact_tasks import publish_markdown, publish_stage_counts, publish_table
-
-        publish_stage_counts(counter, key="backtest-stage-counts")
-        if outputs["table2"]:
-            publish_table(outputs["table2"], key="backtest-table2",
-                          description="Median CRPS per scenario at the CvM-optimal dispersion (whitepaper Table 2)")
-        publish_markdown(_report_markdown(Path(out), outputs["table2"]), key="backtest-report",
-                         description="Backtest results and key figures")
+        _publish(counter, summary, per, Path(out))
+    if not per:
+        log.error("backtest: no object could be scored (%d ingested, %d set up, %d excluded); outputs in %s",
+                  len(ingested), len(cb_keys), summary["n_excluded"], out)
+    log.info("backtest: done in %.0f s; outputs in %s (summary.json, table2.md); report artifact %r",
+             summary["runtime_s"], out, REPORT_KEY)
     return summary
 
 
-def _dedupe_exclusions(rows: list[dict]) -> list[dict]:
-    seen, out = set(), []
-    for r in rows:
-        k = (r["norad_id"], r["reason"])
-        if k not in seen:
-            seen.add(k)
-            out.append(r)
-    return out
+def _example_figure(store, per: dict, cb_keys: dict, sw_params: dict, out: Path, lookback_days: float,
+                    catalog: dict, solar_forecast: str = "default", cb_method: str = DEFAULT_CB_METHOD) -> None:
+    """Figure 8: the object with the median CRPS, first scenario, at its chosen d."""
+    res = next(iter(per.values()))
+    scenario = res["chosen"]["scenario"]
+    sc = store.read_table("score", res["chosen_score_key"], "scores")
+    nid = rr.example_object(sc[["norad_id", "crps_days"]].to_dict("records"))
+    if nid is None:
+        return
+    rep.example_propagation_figure(store, cb_keys[nid], scenario, res["chosen"]["dispersion"], res["cases"],
+                                   sw_params["space_weather_file"], out / "example_propagation.png", lookback_days,
+                                   catalog_cb=catalog.get(nid) if res.get("cb_source", "tle") != "tle" else None,
+                                   solar_forecast=solar_forecast,
+                                   cb_method=cb_method if res.get("cb_source", "tle") == "tle" else CATALOG_CB_METHOD)
 
 
-def _report_markdown(out: Path, table2: list[dict]) -> str:
+def _publish(counter: RunCounter, summary: dict, per: dict, out: Path) -> None:
+    from tasks.artefact_tasks import publish_markdown, publish_stage_counts, publish_table
+
+    publish_stage_counts(counter, key="backtest-stage-counts")
+    if per:
+        publish_table(rr.sweep_table(per), key="backtest-table2",
+                      description="Every scenario and dispersion of this run (rounded); the reported d is marked")
+    publish_markdown(_report_markdown(out, summary), key=REPORT_KEY,
+                     description=f"Backtest report; outputs in {out}")
+
+
+def _report_markdown(out: Path, summary: dict) -> str:
     import base64
 
-    parts = ["# Backtest", "", rep.table2_markdown(table2), ""]
+    parts = [rr.report_header(summary, REPORT_KEY), "", "## Table 2", "",
+             rr.table2_markdown(summary["table2"]) if summary["table2"] else "No object could be scored.", ""]
     for png in sorted(out.glob("*.png")):
         data = base64.b64encode(png.read_bytes()).decode()
-        parts += [f"## {png.stem}", f"![{png.stem}](data:image/png;base64,{data})", ""]
+        title = rr.figure_heading(png.stem)
+        parts += [f"## {title}", f"![{title}](data:image/png;base64,{data})", ""]
     return "\n".join(parts)
 
 
 @flow(name="leonid-backtest", task_runner=default_task_runner())
-def backtest_flow(histories: str | None = None, out: str | None = None, scenarios: list[str] = ["historical"],  # noqa: B006
-                  dispersions: list[float] = [0.08], cases: int = 20,  # noqa: B006
-                  predictive_cases: int | None = None, lookback_days: float = 30.0, lead_days: float = 365.0,
-                  n_boot: int = 100, norad_ids: list[int] | None = None, artefacts: str | None = None,
-                  figures: bool = True, lookback_study: list[float] | None = None, cb_source: str = "tle",
-                  discos: str | None = None, compare_cb_sources: bool = False,
-                  refresh: list[str] | None = None, solar_forecast: str = "default",
-                  cb_method: str = DEFAULT_CB_METHOD) -> dict:
-    """Backtest flow (Prefect): see :func:`backtest`."""
+def backtest_flow(histories: str = "", out: str = "", scenarios: list[ScenarioChoice] = ["all"],  # noqa: B006
+                  dispersions: list[float] = [], cases: int = S.DEFAULT_CASES,  # noqa: B006
+                  predictive_cases: int = S.DEFAULT_PREDICTIVE_CASES,
+                  lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
+                  n_boot: int = S.DEFAULT_N_BOOT, norad_ids: list[int] = [], artefacts: str = "",  # noqa: B006
+                  space_weather_file: str = "", figures: bool = True,
+                  lookback_study: list[float] = [], refresh: list[Stage] = [],  # noqa: B006
+                  cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
+                  compare_cb_sources: bool = False, solar_forecast: SolarForecast = "default",
+                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD) -> dict:
+    """Backtest lifetime predictions against decayed objects (the whitepaper's validation).
+
+    Args:
+        histories: Histories directory on the machine running the flow: index.csv (norad_id,
+            decay_date, format, ...) plus histories/<norad_id>.tle|.csv|.json. Empty: the embedded
+            real sample of six decayed objects.
+        out: Output directory (created): predictions.parquet, scores.parquet, summary.json, table2.md,
+            figures. Empty: <artefact store>/runs/backtest-<UTC time>/ (named in the logs and the
+            backtest-outputs artifact).
+        scenarios: perfect (observed space weather, C_B from the final year), historical (observed
+            space weather, C_B from the lookback window), predictive (MSFC forecast, C_B from the
+            lookback window), or all.
+        dispersions: Drag dispersion d as FRACTIONS (0.25 = 25 %). Empty: auto, the d calibrated per
+            C_B method and scenario (leonid_core.backtest.scenarios.AUTO_DISPERSION; solar-corrected:
+            perfect 5 %, historical 25 %, predictive 25 %), as the CLI's --dispersion auto.
+            One value: that d for every scenario. Several: a sweep; each scenario is reported at its
+            CvM-optimal d.
+        cases: Dispersed Monte Carlo cases per object (the nominal case comes on top), 20 by default.
+        predictive_cases: Dispersed cases for the predictive scenario (100, as the whitepaper).
+        lookback_days: C_B lookback window before the start for historical/predictive [days], > 0.
+        lead_days: Start = truth - lead [days] (365: one year before the 300 km crossing).
+        n_boot: Bootstrap resamples per object for the score uncertainties.
+        norad_ids: Only these NORAD ids (each must be in index.csv). Empty: every indexed object.
+        artefacts: Artefact store directory. Empty: $LEONID_ARTEFACTS, else the per-user cache folder.
+        space_weather_file: Observed space-weather file (CelesTrak SW-All or CSSI). Empty: the newest
+            of the cached download and the packaged files.
+        figures: Draw the figures (score histograms, calibration, sweep, example propagation).
+        lookback_study: C_B lookback windows [days], e.g. [7, 30, 365]: the historical scenario with
+            each window over the dispersion sweep (whitepaper Figure 11). Needs two or more dispersions.
+        refresh: Stages to recompute even where a cached artefact exists (ingest, cb, propagate, score);
+            their tasks run with Prefect's refresh_cache.
+        cb_source: tle (C_B estimated from the element sets) or discos (2.2 xSectAvg / mass from the
+            DISCOS table of discos, the same for every scenario; objects without mass/area excluded).
+        discos: DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2]) on the machine
+            running the flow; needed for cb_source discos and compare_cb_sources.
+        compare_cb_sources: Run both C_B sources over the same set-ups and write the comparison
+            report (cb_comparison.json/.parquet, <scenario>_cb_comparison.png, Table 2 rows).
+        solar_forecast: The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as
+            published), anchored (MSFC anchored to the observed level), default (= anchored).
+        cb_method: solar-corrected (C_B estimated and propagated against NRLMSISE-00 times the
+            solar-activity density correction; the default) or seed (the whitepaper's method).
+    """
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,
-                    lookback_days, lead_days, n_boot, norad_ids, artefacts, figures, lookback_study,
-                    cb_source, discos, compare_cb_sources, refresh, solar_forecast, cb_method)
+                    lookback_days, lead_days, n_boot, norad_ids, artefacts, space_weather_file, figures,
+                    lookback_study, refresh, cb_source, discos, compare_cb_sources, solar_forecast,
+                    cb_method)

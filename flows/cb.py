@@ -6,21 +6,35 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
+from leonid_core.backtest.scenarios import DEFAULT_LEAD_DAYS, Stage
 from leonid_core.store.steps import RunCounter
+from tasks import backtest_tasks as bt
 
 
-def cb(executor, histories: str | None = None, artefacts: str | None = None, lead_days: float = 365.0,
-       norad_ids: list[int] | None = None,
-       refresh: list[str] | None = None) -> dict:
-    store = stages.open_store(artefacts, refresh)
+def cb(executor, histories: str = "", artefacts: str = "", lead_days: float = DEFAULT_LEAD_DAYS,
+       norad_ids=(), space_weather_file: str = "", refresh=()) -> dict:
+    """See :func:`cb_flow`."""
+    store = stages.open_store(artefacts or None, refresh)
     counter = RunCounter(["ingest", "cb"])
-    ingested = stages.ingest_stage(executor, store, counter, histories, norad_ids)
-    keys = stages.cb_stage(executor, store, counter, ingested, lead_days)
+    ingested = stages.ingest_stage(executor, store, counter, histories or None, list(norad_ids) or None)
+    keys = stages.cb_stage(executor, store, counter, ingested, lead_days,
+                           bt.space_weather_params(space_weather_file or None))
     return {**counter.summary(), "keys": {str(k): v for k, v in keys.items()}}
 
 
 @flow(name="leonid-cb", task_runner=default_task_runner())
-def cb_flow(histories: str | None = None, artefacts: str | None = None, lead_days: float = 365.0,
-            norad_ids: list[int] | None = None,
-            refresh: list[str] | None = None) -> dict:
-    return cb(PrefectExecutor(), histories, artefacts, lead_days, norad_ids, refresh)
+def cb_flow(histories: str = "", artefacts: str = "", lead_days: float = DEFAULT_LEAD_DAYS,
+            norad_ids: list[int] = [], space_weather_file: str = "",  # noqa: B006
+            refresh: list[Stage] = []) -> dict:  # noqa: B006
+    """Backtest set-up per object: truth, start state and instantaneous C_B traces (cached).
+
+    Args:
+        histories: Histories directory (index.csv + histories/). Empty: the embedded real sample.
+        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
+            per-user cache folder.
+        lead_days: Start = truth - lead [days] (365: one year before the 300 km crossing).
+        norad_ids: Only these NORAD ids. Empty: every indexed object.
+        space_weather_file: Observed space-weather file. Empty: the newest cached or packaged file.
+        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
+    """
+    return cb(PrefectExecutor(), histories, artefacts, lead_days, norad_ids, space_weather_file, refresh)

@@ -5,10 +5,14 @@ from __future__ import annotations
 import datetime as dt
 from pathlib import Path
 
+from typing import Literal
+
 from prefect import flow
 
 from flows import stages
+from flows.propagate import SolarForecast
 from flows.runtime import PrefectExecutor, default_task_runner
+from leonid_core.backtest.scenarios import DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_DISPERSION
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
@@ -36,22 +40,14 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
 
     ``cb_source="discos"``: C_B = 2.2 xSectAvg / mass from the DISCOS table ``discos`` instead of
     the TLE estimate (objects without mass/area are listed as not forecast, with the reason)."""
+    from flows.ingest import watch_list_histories
     from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, check_cb_source
-    from flows.ingest import fetch_latest_histories
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     store = stages.open_store(artefacts, refresh)
     counter = RunCounter(["ingest", "forecast"])
     notes: list[str] = []
-    ids = list(norad_ids or [])
-    if watch_list:
-        import pandas as pd
-
-        ids += [int(i) for i in pd.read_csv(watch_list)["norad_id"]]
-    if histories is None:
-        if not ids:
-            raise ValueError("forecast: give --histories DIR, --watch-list FILE or --norad-ids")
-        histories = str(fetch_latest_histories(ids, notes))
+    histories, ids = watch_list_histories(executor, histories or "", watch_list or "", norad_ids, notes)
     at = at or default_at()
     at_mjd = float(to_mjd(at.rstrip("Z")))
     ingested = stages.ingest_stage(executor, store, counter, histories, ids or None)
@@ -135,14 +131,58 @@ def write_forecast_report(store, out: Path, summary: dict, results) -> dict:
     return report
 
 
+def forecast_from_parameters(executor, histories: str = "", watch_list: str = "", at: str = "",
+                             cases: int = DEFAULT_FORECAST_CASES, dispersion: float = DEFAULT_FORECAST_DISPERSION,
+                             lookback_days: float | str = "all", out: str = "", artefacts: str = "", norad_ids=(),
+                             tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
+                             space_weather_file: str = "", cb_source: str = "tle", discos: str = "",
+                             refresh=(), solar_forecast: str = "default",
+                             cb_method: str = DEFAULT_CB_METHOD) -> dict:
+    """:func:`forecast` from the flow's typed parameters ("" / [] / "all" = the defaults)."""
+    return forecast(executor, histories or None, watch_list or None, at or None, cases, dispersion,
+                    None if lookback_days == "all" else float(lookback_days), out or None, artefacts or None,
+                    list(norad_ids) or None, tle_warn_days, space_weather_warn_days, space_weather_file or None,
+                    cb_source, discos or None, list(refresh) or None, cb_method=cb_method,
+                    solar_forecast=solar_forecast)
+
+
 @flow(name="leonid-forecast", task_runner=default_task_runner())
-def forecast_flow(histories: str | None = None, watch_list: str | None = None, at: str | None = None,
-                  cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
-                  out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
-                  tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
-                  space_weather_file: str | None = None, cb_source: str = "tle", discos: str | None = None,
-                  refresh: list[str] | None = None, cb_method: str = DEFAULT_CB_METHOD,
-                  solar_forecast: str = "default") -> dict:
-    return forecast(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days, out, artefacts,
-                    norad_ids, tle_warn_days, space_weather_warn_days, space_weather_file, cb_source, discos, refresh,
-                    cb_method, solar_forecast)
+def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases: int = DEFAULT_FORECAST_CASES,
+                  dispersion: float = DEFAULT_FORECAST_DISPERSION, lookback_days: float | Literal["all"] = "all",
+                  out: str = "", artefacts: str = "", norad_ids: list[int] = [],  # noqa: B006
+                  tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0, space_weather_file: str = "",
+                  cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
+                  refresh: list[Literal["ingest", "cb", "propagate", "score", "forecast"]] = [],  # noqa: B006
+                  solar_forecast: SolarForecast = "default",
+                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD) -> dict:
+    """Deorbit-date distributions of objects flying at a date: latest element sets -> C_B ->
+    observed space weather, then the MSFC forecast published by the date -> Monte Carlo.
+
+    Args:
+        histories: Histories directory (index.csv + histories/). Empty: the watch-list / NORAD ids'
+            latest element sets, merged into the cached watch-list histories directory.
+        watch_list: CSV with a norad_id column (e.g. catalogs/watch_list.csv): the objects to forecast.
+        at: Forecast date, UTC ISO 8601 (2024-01-01 or 2024-01-01T12:00:00). Empty: now.
+        cases: Dispersed Monte Carlo cases per object.
+        dispersion: Drag dispersion d as a FRACTION (0.10 = 10 %).
+        lookback_days: C_B window ending at the latest element set [days, > 0], or "all" (every element set).
+        out: Output directory for forecast.json, forecast.md and the deorbit-date figure. Empty: no files.
+        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
+            per-user cache folder.
+        norad_ids: Only these NORAD ids (added to the watch-list's).
+        tle_warn_days: Warn when the latest element set is older than this at the date [days].
+        space_weather_warn_days: Warn when observed space weather ends more than this before the date [days].
+        space_weather_file: Observed space-weather file. Empty: the newest cached or packaged file.
+        cb_source: tle (C_B estimated from the element sets) or discos (2.2 xSectAvg / mass from the
+            DISCOS table of discos; objects without mass/area are listed as not forecast).
+        discos: DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2]) for cb_source discos.
+        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
+        solar_forecast: The solar-cycle forecast beyond the observations: msfc (NASA MSFC as
+            published), anchored (MSFC anchored to the observed level), default (= anchored).
+        cb_method: solar-corrected (C_B estimated and propagated against NRLMSISE-00 times the
+            solar-activity density correction; the default) or seed (NRLMSISE-00 alone), as the backtest.
+    """
+    return forecast_from_parameters(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days,
+                                    out, artefacts, norad_ids, tle_warn_days, space_weather_warn_days,
+                                    space_weather_file, cb_source, discos, refresh, solar_forecast,
+                                    cb_method)

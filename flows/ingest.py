@@ -6,43 +6,61 @@ from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
+from leonid_core.backtest.scenarios import Stage
 from leonid_core.store.steps import RunCounter
 
 
-def ingest(executor, histories: str | None = None, watch_list: str | None = None, artefacts: str | None = None,
-           norad_ids: list[int] | None = None,
-           refresh: list[str] | None = None) -> dict:
-    """Ingest ``histories`` (index.csv + histories/). ``watch_list`` (CSV with a norad_id column)
-    restricts the objects; when ``histories`` is not given the watch-list objects' latest GP
-    element sets are fetched from CelesTrak into a histories directory under the cache first."""
-    store = stages.open_store(artefacts, refresh)
-    counter = RunCounter(["ingest"])
+def watch_list_histories(executor, histories: str, watch_list: str, norad_ids,
+                         notes: list[str] | None = None) -> tuple[str, list[int]]:
+    """(histories directory, object ids) of a run: ``norad_ids`` plus the watch-list's (read
+    once, :func:`leonid_core.io.tle_store.read_watch_list`); without ``histories`` the objects'
+    latest element sets are fetched into the cached watch-list histories directory first (a
+    retried Prefect task under Prefect). ``notes`` collects what the fetch reported."""
+    from leonid_core.errors import UsageError
+    from leonid_core.io.tle_store import read_watch_list
+
     ids = list(norad_ids or [])
     if watch_list:
-        import pandas as pd
+        ids += [i for i in read_watch_list(watch_list) if i not in ids]
+    if histories:
+        return histories, ids
+    if not ids:
+        raise UsageError("give a histories directory (--histories DIR), a watch-list or NORAD ids")
+    if executor.uses_prefect:
+        from tasks.fetch_tasks import fetch_latest_histories_task
 
-        ids += [int(i) for i in pd.read_csv(watch_list)["norad_id"]]
-    if histories is None:
-        if not ids:
-            raise ValueError("ingest: give a histories directory or a watch-list")
-        histories = str(fetch_latest_histories(ids))
+        root, got = fetch_latest_histories_task(ids)
+        if notes is not None:
+            notes.extend(got)
+        return root, ids
+    from tasks.fetch_tasks import fetch_latest_histories
+
+    return str(fetch_latest_histories(ids, notes)), ids
+
+
+def ingest(executor, histories: str = "", watch_list: str = "", artefacts: str = "", norad_ids=(),
+           refresh=()) -> dict:
+    """Ingest ``histories`` (index.csv + histories/); see :func:`ingest_flow`."""
+    store = stages.open_store(artefacts or None, refresh)
+    counter = RunCounter(["ingest"])
+    histories, ids = watch_list_histories(executor, histories, watch_list, norad_ids)
     keys = stages.ingest_stage(executor, store, counter, histories, ids or None)
     return {**counter.summary(), "keys": {str(k): v["key"] for k, v in keys.items()}}
 
 
-def fetch_latest_histories(norad_ids: list[int], notes: list[str] | None = None):
-    """Latest element sets of the objects appended to the cached histories folder
-    (:func:`leonid_core.io.latest_elements.fetch_latest_element_sets`; offline: the cache)."""
-    from flows.credentials import spacetrack_credentials
-    from leonid_core.io.cache import cache_dir
-    from leonid_core.io.latest_elements import fetch_latest_element_sets
-
-    return fetch_latest_element_sets(norad_ids, cache_dir("watch_histories"), notes=notes,
-                                     spacetrack_credentials=spacetrack_credentials)
-
-
 @flow(name="leonid-ingest", task_runner=default_task_runner())
-def ingest_flow(histories: str | None = None, watch_list: str | None = None, artefacts: str | None = None,
-                norad_ids: list[int] | None = None,
-                refresh: list[str] | None = None) -> dict:
+def ingest_flow(histories: str = "", watch_list: str = "", artefacts: str = "",
+                norad_ids: list[int] = [], refresh: list[Stage] = []) -> dict:  # noqa: B006
+    """TLE ingest: one checked, deduplicated Parquet table per object, cached.
+
+    Args:
+        histories: Histories directory (index.csv + histories/<norad_id>.tle|.csv|.json). Empty: the
+            watch-list objects' latest element sets, merged into the cached watch-list histories
+            directory.
+        watch_list: CSV with a norad_id column (e.g. catalogs/watch_list.csv): these objects only.
+        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
+            per-user cache folder.
+        norad_ids: Only these NORAD ids (added to the watch-list's). Empty: every indexed object.
+        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
+    """
     return ingest(PrefectExecutor(), histories, watch_list, artefacts, norad_ids, refresh)

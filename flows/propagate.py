@@ -2,30 +2,68 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from prefect import flow
 
 from flows import stages
 from flows.runtime import PrefectExecutor, default_task_runner
+from leonid_core.backtest import scenarios as S
+from leonid_core.backtest.scenarios import Scenario, Stage
 from leonid_core.store.steps import RunCounter
+from tasks import backtest_tasks as bt
+
+#: the solar-cycle forecast methods of the predictive scenario (leonid_core.spaceweather.forecast_methods)
+SolarForecast = Literal["default", "msfc", "anchored"]
 
 
-def propagate(executor, histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
-              lookback_days: float = 30.0, lead_days: float = 365.0, artefacts: str | None = None,
-              norad_ids: list[int] | None = None,
-              refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
-    store = stages.open_store(artefacts, refresh)
+def propagated(executor, store, counter, histories: str, scenario: str, dispersion: float, cases: int,
+               lookback_days: float, lead_days: float, norad_ids, space_weather_file: str,
+               solar_forecast: str = "default") -> dict[int, str]:
+    """ingest -> cb -> propagate (upstream stages reused); the propagate keys per object."""
+    sw = bt.space_weather_params(space_weather_file or None)
+    ingested = stages.ingest_stage(executor, store, counter, histories or None, list(norad_ids) or None)
+    cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days, sw)
+    return stages.propagate_stage(executor, store, counter, cb_keys, scenario, dispersion, cases, lookback_days,
+                                  sw, solar_forecast=solar_forecast)
+
+
+def propagate(executor, histories: str = "", scenario: str = "historical",
+              dispersion: float = S.auto_dispersion("historical"), cases: int = S.DEFAULT_CASES,
+              lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
+              artefacts: str = "", norad_ids=(), space_weather_file: str = "", refresh=(),
+              solar_forecast: str = "default") -> dict:
+    """See :func:`propagate_flow`."""
+    store = stages.open_store(artefacts or None, refresh)
     counter = RunCounter(["ingest", "cb", "propagate"])
-    ingested = stages.ingest_stage(executor, store, counter, histories, norad_ids)
-    cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days)
-    keys = stages.propagate_stage(executor, store, counter, cb_keys, scenario, dispersion, cases, lookback_days,
-                                  solar_forecast=solar_forecast)
+    keys = propagated(executor, store, counter, histories, scenario, dispersion, cases, lookback_days, lead_days,
+                      norad_ids, space_weather_file, solar_forecast)
     return {**counter.summary(), "keys": {str(k): v for k, v in keys.items()}}
 
 
 @flow(name="leonid-propagate", task_runner=default_task_runner())
-def propagate_flow(histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
-                   lookback_days: float = 30.0, lead_days: float = 365.0, artefacts: str | None = None,
-                   norad_ids: list[int] | None = None,
-                   refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
+def propagate_flow(histories: str = "", scenario: Scenario = "historical",
+                   dispersion: float = S.auto_dispersion("historical"), cases: int = S.DEFAULT_CASES,
+                   lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
+                   artefacts: str = "", norad_ids: list[int] = [], space_weather_file: str = "",  # noqa: B006
+                   refresh: list[Stage] = [], solar_forecast: SolarForecast = "default") -> dict:  # noqa: B006
+    """Monte Carlo propagation of every object for one scenario and dispersion (cached).
+
+    Args:
+        histories: Histories directory (index.csv + histories/). Empty: the embedded real sample.
+        scenario: perfect, historical or predictive.
+        dispersion: Drag dispersion d as a FRACTION (0.25 = 25 %); the default is the historical
+            scenario's auto d.
+        cases: Dispersed Monte Carlo cases per object (the nominal case comes on top).
+        lookback_days: C_B lookback window before the start for historical/predictive [days], > 0.
+        lead_days: Start = truth - lead [days].
+        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
+            per-user cache folder.
+        norad_ids: Only these NORAD ids. Empty: every indexed object.
+        space_weather_file: Observed space-weather file. Empty: the newest cached or packaged file.
+        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
+        solar_forecast: The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as
+            published), anchored (MSFC anchored to the observed level), default (= anchored).
+    """
     return propagate(PrefectExecutor(), histories, scenario, dispersion, cases, lookback_days, lead_days,
-                     artefacts, norad_ids, refresh, solar_forecast)
+                     artefacts, norad_ids, space_weather_file, refresh, solar_forecast)

@@ -26,10 +26,23 @@ def refresh_msfc(cache_dir: str | None = None, until: str | None = None) -> dict
 
 
 @flow(name="leonid-refresh-space-weather", task_runner=default_task_runner())
-def refresh_space_weather_flow(url: str | None = None, cache_dir: str | None = None, max_age_days: float = 1.0) -> dict:
-    return refresh_space_weather(url, cache_dir, max_age_days)
+def refresh_space_weather_flow(url: str = "", cache_dir: str = "", max_age_days: float = 1.0) -> dict:
+    """Download the observed space-weather file (F10.7, Ap) into the local cache.
+
+    Args:
+        url: Download URL. Empty: CelesTrak's SW-All.csv.
+        cache_dir: Cache directory. Empty: the per-user cache folder (leonid/spaceweather).
+        max_age_days: Re-download only when the cached file is older than this [days].
+    """
+    return refresh_space_weather(url or None, cache_dir or None, max_age_days)
 
 
 @flow(name="leonid-refresh-msfc", task_runner=default_task_runner())
-def refresh_msfc_flow(cache_dir: str | None = None, until: str | None = None) -> dict:
-    return refresh_msfc(cache_dir, until)
+def refresh_msfc_flow(cache_dir: str = "", until: str = "") -> dict:
+    """Fetch the NASA MSFC solar-cycle forecast issues newer than the archive into the cache.
+
+    Args:
+        cache_dir: Cache directory. Empty: the per-user cache folder (leonid/msfc).
+        until: Last issue month to look for, YYYY-MM. Empty: the current month.
+    """
+    return refresh_msfc(cache_dir or None, until or None)

@@ -148,34 +148,20 @@ def prefect_api(*, startup_timeout_s: float = 60.0) -> Iterator[str]:
         yield url
         return
     import prefect.settings as ps
-    from prefect.server.api.server import SubprocessASGIServer
 
+    from flows.prefect_internals import drain_queues, start_temporary_server
     from flows.watchdog import guard
 
-    watchdogs = []
-
-    class GuardedServer(SubprocessASGIServer):
-        """Prefect's temporary server with a watchdog per started server process, from the
-        moment it is spawned: the server dies with this process, even on SIGKILL."""
-
-        def _run_uvicorn_command(self):
-            proc = super()._run_uvicorn_command()
-            watchdogs.append(guard(proc.pid))
-            return proc
-
-    server = GuardedServer()
     try:
-        server.start(timeout=int(startup_timeout_s))
-        if not watchdogs:  # an instance Prefect had created for the same port: guard it now
-            watchdogs.append(guard(server.server_process.pid))
-    except BaseException:
-        for w in watchdogs:
+        server = start_temporary_server(startup_timeout_s, guard)
+    except BaseException as exc:
+        for w in getattr(exc, "guards", []):
             w.stop()
-        server.stop()
         raise
     from tasks.progress import announce
 
     announce(f"temporary Prefect server: UI at {server.api_url.removesuffix('/api')}")
+    watchdogs = server.guards
     previous = os.environ.get("PREFECT_API_URL")
     os.environ["PREFECT_API_URL"] = server.api_url
     try:
@@ -183,7 +169,7 @@ def prefect_api(*, startup_timeout_s: float = 60.0) -> Iterator[str]:
             try:
                 yield server.api_url
             finally:
-                _drain_prefect_queues()
+                drain_queues()
     finally:
         if previous is None:
             os.environ.pop("PREFECT_API_URL", None)
@@ -192,27 +178,6 @@ def prefect_api(*, startup_timeout_s: float = 60.0) -> Iterator[str]:
         for w in watchdogs:
             w.stop()
         server.stop()
-
-
-def _drain_prefect_queues() -> None:
-    """Send queued run logs and events before the API goes away (otherwise Prefect's
-    exit handlers retry against a stopped server for about a minute)."""
-    import inspect
-
-    from prefect.events.worker import EventsWorker
-    from prefect.logging.handlers import APILogWorker
-    from prefect.utilities.asyncutils import run_coro_as_sync
-
-    async def drain():
-        for worker in (APILogWorker, EventsWorker):
-            try:
-                result = worker.drain_all(timeout=10)
-                if inspect.isawaitable(result):
-                    await result
-            except RuntimeError:  # never started
-                pass
-
-    run_coro_as_sync(drain())
 
 
 # --------------------------------------------------------------------------- task runners
@@ -337,9 +302,10 @@ class DirectExecutor:
 
     def map_steps(self, step, store, items: Sequence[Mapping[str, Any]], *, batch_size: int = 1,
                   counter=None, progress_key: str | None = None,
-                  progress_description: str | None = None) -> list:
+                  progress_description: str | None = None, label: str = "", refresh: bool = False) -> list:
         """Reuse or compute one artefact per item (``{"params", "upstream", "item"}``);
-        returns the StepResults in item order and records them in ``counter``."""
+        returns the StepResults in item order and records them in ``counter``.
+        ``refresh``: recompute even where the artefact exists; ``label``: names the work in logs."""
         from tasks.artefact_tasks import StageFailedError
 
         from tasks.progress import stage_progress
@@ -350,7 +316,7 @@ class DirectExecutor:
             if self.max_workers == 1 or len(batches) <= 1:
                 for b in batches:
                     try:
-                        outcomes.append(step.run_batch(store, b))
+                        outcomes.append(step.run_batch(store, b, refresh))
                     except Exception as exc:  # noqa: BLE001 - collected, raised after all batches
                         outcomes.append(exc)
                     bar.advance(len(b))
@@ -358,7 +324,7 @@ class DirectExecutor:
                 from concurrent.futures import ProcessPoolExecutor
 
                 with ProcessPoolExecutor(self.max_workers) as pool:
-                    futs = [pool.submit(step.run_batch, store, b) for b in batches]
+                    futs = [pool.submit(step.run_batch, store, b, refresh) for b in batches]
                     for b, f in zip(batches, futs):
                         try:
                             outcomes.append(f.result())
@@ -394,19 +360,52 @@ class PrefectExecutor:
 
     uses_prefect = True
 
+    def __init__(self):
+        self._progress: dict[str, Any] = {}
+        self._expected: dict[str, int] = {}
+
+    def expect(self, stage: str, n_items: int) -> None:
+        """Announce how many artefacts of ``stage`` this run will handle in all (e.g. objects x
+        sweep points), so the stage has ONE progress artifact for the run."""
+        self._expected[stage] = self._expected.get(stage, 0) + int(n_items)
+
+    def _stage_progress(self, stage: str, n_items: int, key: str | None, description: str | None):
+        from tasks.artefact_tasks import Progress
+
+        prog = self._progress.get(stage)
+        if prog is None:
+            total = max(self._expected.get(stage, 0), n_items)
+            what = "artefact" if total == 1 else "artefacts"
+            prog = self._progress[stage] = Progress(
+                total, key=key or f"{stage}-progress",
+                description=description or f"{stage}: {total} {what} in this run")
+        elif prog.done + n_items > prog.total:
+            prog.grow(prog.done + n_items - prog.total)
+        return prog
+
     def map_steps(self, step, store, items: Sequence[Mapping[str, Any]], *, batch_size: int = 1,
                   counter=None, progress_key: str | None = None,
-                  progress_description: str | None = None) -> list:
-        from tasks.artefact_tasks import gather_steps
+                  progress_description: str | None = None, label: str = "", refresh: bool = False) -> list:
+        """One ``step.batch`` task per chunk of ``batch_size`` items, named
+        ``"<stage> <label> batch i/n: <objects>"``; ``refresh`` maps to Prefect's
+        ``refresh_cache`` (the step then recomputes instead of reusing)."""
+        from tasks.artefact_tasks import gather_steps, item_list
 
         items = list(items)
         if not items:
             return []
         batches = chunks(items, batch_size)
-        futures = [step.batch.submit(store, b) for b in batches]
-        return gather_steps(futures, counter, stage=step.stage, progress_key=progress_key,
-                            batch_sizes=[len(b) for b in batches], progress_description=progress_description
-                            or f"{step.stage}: {len(items)} artefacts in {len(batches)} tasks")
+        refresh = refresh or step.stage in getattr(store, "refresh", ())  # --refresh STAGE
+        task = step.batch.with_options(refresh_cache=True) if refresh else step.batch
+        prefix = f"{label} " if label else ""
+        if len(items) == 1 and label:  # e.g. the score of one scenario and d over all objects
+            names = [label]
+        else:
+            names = [f"{prefix}batch {i}/{len(batches)}: {item_list(b)}" for i, b in enumerate(batches, 1)]
+        futures = [task.submit(store, b, label=name) for b, name in zip(batches, names)]
+        progress = self._stage_progress(step.stage, len(items), progress_key, progress_description)
+        return gather_steps(futures, counter, stage=step.stage, progress=progress,
+                            batch_sizes=[len(b) for b in batches])
 
     def logger(self):
         from tasks.artefact_tasks import run_logger
@@ -450,6 +449,24 @@ def refresh_stages(args) -> list[str] | None:
     return sorted(set(names)) or None
 
 
+def _positive_int(text: str) -> int:
+    from flows.commands._args import positive_int
+
+    return positive_int(text)
+
+
+def _refresh_list(text: str) -> list[str]:
+    """argparse type of ``--refresh``: a comma list of stage names (an unknown one is a usage error)."""
+    import argparse
+
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    bad = [n for n in names if n not in REFRESH_STAGES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown stage {', '.join(bad) or repr(text)}; "
+                                         f"choose from {', '.join(REFRESH_STAGES)}")
+    return names
+
+
 def add_runtime_arguments(parser, *, default_runner: str = "dask") -> None:
     """Add the common runtime options to a subcommand parser: ``--artefacts DIR|URL``,
     ``--refresh STAGE``, ``--no-prefect``, ``--runner``, ``--dask-address``, ``--workers``."""
@@ -457,8 +474,7 @@ def add_runtime_arguments(parser, *, default_runner: str = "dask") -> None:
                         help="artefact store: a directory or an fsspec URL such as s3://BUCKET/PREFIX "
                              "(extra [cluster]; endpoint from AWS_ENDPOINT_URL) (default: $LEONID_ARTEFACTS, "
                              "else the per-user cache folder .../leonid/artefacts)")
-    parser.add_argument("--refresh", metavar="STAGE", action="append", default=None,
-                        type=lambda t: [s.strip() for s in t.split(",") if s.strip()],
+    parser.add_argument("--refresh", metavar="STAGE", action="append", default=None, type=_refresh_list,
                         help="recompute this stage's artefacts even when they are stored and intact "
                              "(repeat or comma list, e.g. --refresh cb,propagate)")
     parser.add_argument("--no-prefect", action="store_true",
@@ -468,5 +484,5 @@ def add_runtime_arguments(parser, *, default_runner: str = "dask") -> None:
     parser.add_argument("--dask-address", default=None, metavar="ADDR",
                         help=f"existing Dask scheduler, e.g. tcp://host:8786 (default ${DASK_ADDRESS_ENV}, "
                              "else a local cluster)")
-    parser.add_argument("--workers", type=int, default=None,
+    parser.add_argument("--workers", type=_positive_int, default=None,
                         help="local worker processes (default: CPU count)")

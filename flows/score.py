@@ -5,20 +5,23 @@ from __future__ import annotations
 from prefect import flow
 
 from flows import stages
+from flows.propagate import SolarForecast, propagated
 from flows.runtime import PrefectExecutor, default_task_runner
+from leonid_core.backtest import scenarios as S
+from leonid_core.backtest.scenarios import Scenario, Stage
 from leonid_core.store.steps import RunCounter
 
 
-def score(executor, histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
-          lookback_days: float = 30.0, lead_days: float = 365.0, n_boot: int = 100, artefacts: str | None = None,
-          norad_ids: list[int] | None = None,
-          refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
-    store = stages.open_store(artefacts, refresh)
-    counter = RunCounter(["ingest", "cb", "propagate", "score"])
-    ingested = stages.ingest_stage(executor, store, counter, histories, norad_ids)
-    cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days)
-    pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, dispersion, cases, lookback_days,
-                                solar_forecast=solar_forecast)
+def score(executor, histories: str = "", scenario: str = "historical",
+          dispersion: float = S.auto_dispersion("historical"), cases: int = S.DEFAULT_CASES,
+          lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
+          n_boot: int = S.DEFAULT_N_BOOT, artefacts: str = "", norad_ids=(), space_weather_file: str = "",
+          refresh=(), solar_forecast: str = "default") -> dict:
+    """See :func:`score_flow`."""
+    store = stages.open_store(artefacts or None, refresh)
+    counter = RunCounter(list(S.STAGES))
+    pk = propagated(executor, store, counter, histories, scenario, dispersion, cases, lookback_days, lead_days,
+                    norad_ids, space_weather_file, solar_forecast)
     key = stages.score_stage(executor, store, counter, pk, scenario, dispersion, n_boot)
     out = {**counter.summary(), "key": key}
     if key:
@@ -27,9 +30,30 @@ def score(executor, histories: str | None = None, scenario: str = "historical", 
 
 
 @flow(name="leonid-score", task_runner=default_task_runner())
-def score_flow(histories: str | None = None, scenario: str = "historical", dispersion: float = 0.25, cases: int = 20,
-               lookback_days: float = 30.0, lead_days: float = 365.0, n_boot: int = 100,
-               artefacts: str | None = None, norad_ids: list[int] | None = None,
-               refresh: list[str] | None = None, solar_forecast: str = "default") -> dict:
+def score_flow(histories: str = "", scenario: Scenario = "historical",
+               dispersion: float = S.auto_dispersion("historical"), cases: int = S.DEFAULT_CASES,
+               lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
+               n_boot: int = S.DEFAULT_N_BOOT, artefacts: str = "", norad_ids: list[int] = [],  # noqa: B006
+               space_weather_file: str = "", refresh: list[Stage] = [],  # noqa: B006
+               solar_forecast: SolarForecast = "default") -> dict:
+    """Scores (CRPS, median error, rank percentile, CvM) of one scenario and dispersion (cached).
+
+    Args:
+        histories: Histories directory (index.csv + histories/). Empty: the embedded real sample.
+        scenario: perfect, historical or predictive.
+        dispersion: Drag dispersion d as a FRACTION (0.25 = 25 %); the default is the historical
+            scenario's auto d.
+        cases: Dispersed Monte Carlo cases per object (the nominal case comes on top).
+        lookback_days: C_B lookback window before the start for historical/predictive [days], > 0.
+        lead_days: Start = truth - lead [days].
+        n_boot: Bootstrap resamples per object for the score uncertainties.
+        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
+            per-user cache folder.
+        norad_ids: Only these NORAD ids. Empty: every indexed object.
+        space_weather_file: Observed space-weather file. Empty: the newest cached or packaged file.
+        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
+        solar_forecast: The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as
+            published), anchored (MSFC anchored to the observed level), default (= anchored).
+    """
     return score(PrefectExecutor(), histories, scenario, dispersion, cases, lookback_days, lead_days, n_boot,
-                 artefacts, norad_ids, refresh, solar_forecast)
+                 artefacts, norad_ids, space_weather_file, refresh, solar_forecast)

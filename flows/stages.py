@@ -14,6 +14,7 @@ import pandas as pd
 
 from flows.runtime import choose_batch_size
 from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
+from leonid_core.io.tle_store import embedded_sample_dir
 from leonid_core.store.keys import file_fingerprint
 from tasks import backtest_tasks as bt
 
@@ -55,9 +56,13 @@ def default_runs_dir(store) -> Path:
     return Path(platformdirs.user_data_dir("leonid")) / "runs"
 
 
-def embedded_sample_dir() -> Path:
-    """The small real sample of decayed objects shipped with the package (index.csv + histories/)."""
-    return Path(__file__).resolve().parents[1] / "leonid_core" / "data" / "sample_histories"
+
+
+def expect(executor, stage: str, n_items: int) -> None:
+    """Tell a Prefect executor how many artefacts of ``stage`` the run will handle (one
+    progress artifact per stage per run); a no-op for the direct executor."""
+    if hasattr(executor, "expect"):
+        executor.expect(stage, n_items)
 
 
 def ingest_stage(executor, store, counter, histories: str | None, norad_ids=None) -> dict[int, dict]:
@@ -128,9 +133,11 @@ def cb_stage(executor, store, counter, ingested: dict[int, dict], lead_days: flo
 def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario: str, dispersion: float,
                     cases: int, lookback_days: float = 30.0, sw_params: dict | None = None,
                     catalog_cb: dict[int, float] | None = None, cb_source: str = "tle",
-                    solar_forecast: str = "default", cb_method: str = DEFAULT_CB_METHOD) -> dict[int, str]:
+                    solar_forecast: str = "default", cb_method: str = DEFAULT_CB_METHOD, *,
+                    label: str = "") -> dict[int, str]:
     """One propagate artefact per object -> {norad_id: propagate key}. The predictive scenario's
-    key carries the resolved solar-cycle forecast method (``default`` -> its name).
+    key carries the resolved solar-cycle forecast method (``default`` -> its name). ``label``
+    names the tasks (default ``"<scenario> d=<d>"``).
 
     ``cb_source`` other than ``tle`` (e.g. ``discos``): only the objects of ``catalog_cb``
     ({norad_id: C_B [m^2/kg]}), each with its catalog C_B in its key (the caller reports the
@@ -159,7 +166,9 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
              for nid, k, p, tag in objects]
     res = executor.map_steps(bt.propagate_object, store, items,
                              batch_size=_batch(executor, "propagate", len(items)), counter=counter,
-                             progress_key="propagate-progress")
+                             progress_key="propagate-progress",
+                             label=label or f"{scenario} d={dispersion:g}" + ("" if cb_source == "tle"
+                                                                            else f" ({cb_source} C_B)"))
     return {int(r.item.split(":")[0]): r.key for r in res if r.ok}
 
 
@@ -173,5 +182,8 @@ def score_stage(executor, store, counter, propagate_keys: dict[int, str], scenar
         params["cb_source"] = cb_source
     item = {"params": params, "upstream": {"propagate": [propagate_keys[n] for n in sorted(propagate_keys)]},
             "item": label or f"{scenario}:{dispersion:g}" + ("" if cb_source == "tle" else f":{cb_source}")}
-    res = executor.map_steps(bt.score_run, store, [item], counter=counter)
+    src = "" if cb_source == "tle" else f" ({cb_source} C_B)"
+    name = f"{label or scenario} d={dispersion:g}{src} over {len(propagate_keys)} objects"
+    res = executor.map_steps(bt.score_run, store, [item], counter=counter, progress_key="score-progress",
+                             label=name)
     return res[0].key

@@ -158,25 +158,35 @@ class StageStep:
         )
         self._task_options = dict(retries=retries, retry_delay_seconds=retry_delay_seconds,
                                   task_name=task_name, tags=tuple(tags), **task_kwargs)
-        self.task = task(self.run, name=name, task_run_name=self._run_name, **common)
-        self.batch = task(self.run_batch, name=f"{name}-batch",
+        self.task = task(self._prefect_one, name=name, task_run_name=self._run_name, **common)
+        self.batch = task(self._prefect_batch, name=f"{name}-batch",
                           task_run_name=self._batch_run_name, **common)
 
-    # Prefect task-run names: the item label (or the batch size), visible in the UI
+    # Prefect task-run names, visible in the UI: "<stage> <label>" where the executor's
+    # label lists the objects ("historical d=0.25 batch 2/5: 4814, 42775")
     def _run_name(self) -> str:
         from prefect.runtime import task_run
 
         item = task_run.parameters.get("item")
-        return f"{self.stage}[{item}]" if item is not None else self.stage
+        return f"{self.stage}: {item}" if item is not None else self.stage
 
     def _batch_run_name(self) -> str:
         from prefect.runtime import task_run
 
+        label = task_run.parameters.get("label")
+        if label:
+            return f"{self.stage} {label}"
         items = task_run.parameters.get("items") or []
-        first = items[0].get("item") if items else None
-        if first is None:
-            return f"{self.stage}[{len(items)} items]"
-        return f"{self.stage}[{first}]" if len(items) == 1 else f"{self.stage}[{first} +{len(items) - 1}]"
+        return f"{self.stage} batch: {item_list(items)}"
+
+    # the Prefect task bodies: the same logic as run / run_batch, then a final state that
+    # shows reuse (a step whose artefacts all existed is "Cached") and logs what it did
+    def _prefect_one(self, store, params, upstream=None, item=None, inputs=None):
+        res = self.run(store, params, upstream, item, inputs, refresh=_prefect_refresh())
+        return visible_state(self.stage, [res], single=True)
+
+    def _prefect_batch(self, store, items, label: str = ""):
+        return visible_state(self.stage, self.run_batch(store, items, refresh=_prefect_refresh()))
 
     def key(self, params: Mapping[str, Any], upstream: Mapping[str, Any] | None = None) -> str:
         """Artefact key this step would produce for ``params``/``upstream``."""
@@ -184,14 +194,17 @@ class StageStep:
 
     def run(self, store: ArtefactStore | str, params: Mapping[str, Any],
             upstream: Mapping[str, Any] | None = None, item: str | None = None,
-            inputs: Mapping[str, Any] | None = None) -> StepResult:
+            inputs: Mapping[str, Any] | None = None, refresh: bool = False) -> StepResult:
         """Reuse or compute one artefact (no Prefect needed; the Prefect task calls this).
 
         ``inputs``: values the computation needs that must NOT be part of the key (e.g. the
         path of a file whose content fingerprint is in ``params``); ``compute`` sees them
-        merged into ``params``.
+        merged into ``params``. ``refresh``: recompute even if the artefact exists (as when the
+        store was opened with this stage in its ``refresh`` set, ``--refresh STAGE``).
         """
         st = _as_store(store)
+        if refresh and self.stage not in st.refresh:
+            st = st.with_refresh(st.refresh | {self.stage})
         merged = {**dict(params), **dict(inputs or {})}
         res = cached_step(st, self.stage, params, self.code_version, upstream,
                           lambda: self.compute(st, merged, dict(upstream or {})),
@@ -202,12 +215,14 @@ class StageStep:
             run_logger().warning("%s: %s: stored artefact was damaged, recomputed: %s", self.stage, item, res.reason)
         return res
 
-    def run_batch(self, store: ArtefactStore | str, items: Sequence[Mapping[str, Any]]) -> list[StepResult]:
+    def run_batch(self, store: ArtefactStore | str, items: Sequence[Mapping[str, Any]],
+                  refresh: bool = False) -> list[StepResult]:
         """Reuse or compute one artefact per entry of ``items`` (``params``, ``upstream``,
         ``item``, optional ``inputs``), in order. A non-excluded exception aborts the batch
         (committed artefacts stay, so a retry or rerun resumes where it stopped)."""
         st = _as_store(store)
-        return [self.run(st, it["params"], it.get("upstream"), it.get("item"), it.get("inputs")) for it in items]
+        return [self.run(st, it["params"], it.get("upstream"), it.get("item"), it.get("inputs"), refresh)
+                for it in items]
 
     def __reduce__(self):
         # pickle by reference (module + name) so Dask workers import the step instead of
@@ -234,6 +249,49 @@ class StageStep:
 
     def map(self, *args, **kwargs):
         return self.task.map(*args, **kwargs)
+
+
+def item_list(items: Sequence[Mapping[str, Any]], limit: int = 12) -> str:
+    """The objects of a batch for a task name: ``4814, 42775, 43155`` (``+N`` beyond ``limit``).
+    An item label ``"4814:historical:0.25"`` shows as its object, ``4814``."""
+    names = [str(it.get("item")).split(":")[0] if it.get("item") is not None else "?" for it in items]
+    text = ", ".join(names[:limit])
+    return text + (f" +{len(names) - limit}" if len(names) > limit else "")
+
+
+def _prefect_refresh() -> bool:
+    """True when the running task was given ``refresh_cache=True`` (``--refresh STAGE``) or
+    Prefect's ``PREFECT_TASKS_REFRESH_CACHE`` is set: recompute instead of reusing."""
+    from prefect.context import TaskRunContext
+    from prefect.settings import PREFECT_TASKS_REFRESH_CACHE
+
+    ctx = TaskRunContext.get()
+    flag = getattr(getattr(ctx, "task", None), "refresh_cache", None)
+    return bool(flag if flag is not None else PREFECT_TASKS_REFRESH_CACHE.value())
+
+
+def visible_state(stage: str, results: list[StepResult], *, single: bool = False):
+    """Log what a task did and return its result so the UI shows reuse: when every
+    artefact of the task already existed (reused, or an exclusion recorded earlier), a
+    Completed state named ``Cached`` whose message names the artefact keys; else the
+    results (Completed). ``single``: the task returns one StepResult, not a list."""
+    from prefect.states import Completed
+
+    log = run_logger()
+    value: Any = results[0] if single else results
+    computed = [r for r in results if r.computed]
+    fresh_exclusions = [r for r in results if r.status == "excluded" and r.seconds > 0]
+    for r in computed:
+        log.info("%s %s: computed artefact %s/%s in %.2f s", stage, r.item, stage, r.key, r.seconds)
+    reused = [r for r in results if not r.computed and r not in fresh_exclusions]
+    if reused:
+        log.info("%s: reused %d artefact(s): %s", stage, len(reused),
+                 ", ".join(f"{r.item}={stage}/{r.key}" for r in reused))
+    if results and not computed and not fresh_exclusions:
+        keys = ", ".join(f"{stage}/{r.key}" for r in results[:4]) + (" ..." if len(results) > 4 else "")
+        return Completed(name="Cached", data=value,
+                         message=f"reused {len(results)} artefact(s) from the artefact store: {keys}")
+    return value
 
 
 def _resolve_step(module: str, qualname: str) -> StageStep:
@@ -274,9 +332,13 @@ def stage_task(stage: str, code_version: str, **options: Any) -> Callable[[Calla
 class Progress:
     """A Prefect progress artifact (0-100 %) for a long stage; a no-op outside a run.
 
-    ``Progress(total, key="propagate-progress", description=...)``; ``advance(n=1)``.
-    Updates are rate-limited to whole-percent changes.
+    ``Progress(total, key="propagate-progress", description=...)``; ``advance(n=1)``;
+    ``grow(n)`` when more work of the same stage is added to the run (one progress
+    artifact per stage per run). Updates are rate-limited to whole-percent changes.
     """
+
+    def grow(self, n: int) -> None:
+        self.total += max(int(n), 0)
 
     def __init__(self, total: int, key: str | None = None, description: str | None = None):
         self.total = max(int(total), 0)
@@ -323,10 +385,15 @@ def gather_steps(
     progress_key: str | None = None,
     progress_description: str | None = None,
     batch_sizes: Sequence[int] | None = None,
+    progress: Progress | None = None,
 ) -> list[StepResult]:
     """Wait for every future of a stage (each returning a StepResult or a list of them),
     record them in ``counter``, update a progress artifact, and return the results in
     the order of ``futures``.
+
+    ``progress``: an existing (run-level) :class:`Progress` to advance by ``batch_sizes[i]``
+    (items of future i, default 1) as futures finish; else one is created for these
+    futures with ``progress_key``.
 
     A failed task does not stop the collection: every future is awaited first, then
     :class:`StageFailedError` lists all failures (so a flow fails with the whole story).
@@ -334,14 +401,15 @@ def gather_steps(
     """
     futures = list(futures)
     index = {id(f): i for i, f in enumerate(futures)}
-    n_items = sum(batch_sizes) if batch_sizes else None
+    sizes = list(batch_sizes) if batch_sizes else [1] * len(futures)
     from tasks.progress import stage_progress
 
-    progress = Progress(len(futures), key=progress_key, description=progress_description)
+    if progress is None:
+        progress = Progress(sum(sizes), key=progress_key, description=progress_description)
     out: list[Any] = [None] * len(futures)
     failures: list[tuple[str, BaseException]] = []
     log = run_logger()
-    with stage_progress(stage, n_items if n_items is not None else len(futures)) as bar:
+    with stage_progress(stage, sum(sizes)) as bar:
         for fut in as_completed(futures):
             i = index[id(fut)]
             try:
@@ -351,8 +419,8 @@ def gather_steps(
                 log.error("%s task %s failed: %s: %s", stage, fut.task_run_id, type(exc).__name__, exc)
             else:
                 out[i] = value
-            progress.advance()
-            bar.advance(batch_sizes[i] if batch_sizes else 1)
+            progress.advance(sizes[i])
+            bar.advance(sizes[i])
     results: list[StepResult] = []
     for value in out:
         if value is None:

@@ -29,13 +29,13 @@ import pandas as pd
 from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.code_versions import code_version
 from leonid_core.store.keys import file_fingerprint
-from leonid_core.backtest.predict import ObjectExcluded
+from leonid_core.backtest.setup import ObjectExcluded
 from tasks.artefact_tasks import is_transient_error, stage_task
 
 
 # each stage's entry modules; what they import is included by code_version
 INGEST_VERSION = code_version("leonid_core.io.tle_store")
-CB_VERSION = code_version("leonid_core.backtest.predict")
+CB_VERSION = code_version("leonid_core.backtest.setup")  # the set-up does not run the propagator
 PROPAGATE_VERSION = code_version("leonid_core.backtest.predict", "leonid_core.backtest.cb_source")
 SCORE_VERSION = code_version("leonid_core.backtest.report")
 
@@ -150,7 +150,7 @@ def ingest_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
 @stage_task("cb", code_version=CB_VERSION, exclude_on=(ObjectExcluded,))
 def prepare_cb(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Truth, start state and C_B traces of one object (upstream: ingest)."""
-    from leonid_core.backtest.predict import prepare_object, setup_to_artefact
+    from leonid_core.backtest.setup import prepare_object, setup_to_artefact
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     table = store.read_table("ingest", upstream["ingest"], "tle")
@@ -163,7 +163,7 @@ def prepare_cb(store: ArtefactStore, params: dict, upstream: dict) -> dict:
 
 
 def load_setup(store: ArtefactStore, key: str):
-    from leonid_core.backtest.predict import setup_from_artefact
+    from leonid_core.backtest.setup import setup_from_artefact
 
     names = ("sets_to_start", "pairs_to_start", "sets_to_truth", "pairs_to_truth")
     return setup_from_artefact(store.read_json("cb", key, "setup"),

@@ -1,8 +1,9 @@
 """Writing a backtest run's outputs (OUTDIR files and figures) from the score artefacts.
 
 Thin: every number comes from the score / propagate artefacts (leonid_core.backtest.report
-computed them); this module gathers them into ``predictions.parquet``, ``scores.parquet``,
-``summary.json`` and the figures, and renders the whitepaper's Table 2.
+computed them, leonid_core.backtest.run_report decides what is reported); this module
+gathers them into ``predictions.parquet``, ``scores.parquet``, ``table2.md``, ``summary.json``
+and the figures.
 """
 
 from __future__ import annotations
@@ -14,72 +15,50 @@ import numpy as np
 import pandas as pd
 
 from leonid_core.backtest.cb_source import CB_SOURCE_LABELS
-from leonid_core.store.artefact_store import ArtefactStore
+from leonid_core.backtest.run_report import scenario_result, table2_markdown, table2_rows
 from leonid_core.io.atomic import atomic_write_parquet, atomic_write_text
-
-SUMMARY_FIELDS = ("scenario", "dispersion", "cases", "n_objects", "median_crps_days", "median_crps_pct",
-                  "p90_crps_days", "median_error_days", "cvm")
-
-
-def choose_dispersion(sweep: list[dict]) -> dict:
-    """The CvM-optimal entry of a dispersion sweep (ties: the smaller d)."""
-    return min(sweep, key=lambda s: (s["cvm"], s["dispersion"]))
-
-
-def table2_markdown(rows: list[dict]) -> str:
-    """Table 2 (markdown); rows with a ``label`` (e.g. the catalog-C_B rows) show it after the scenario."""
-    lines = ["| Scenario | d (CvM-optimal) | CvM | objects | median CRPS | 90th pct CRPS | median error |",
-             "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        name = f"{r['scenario']}, {r['label']}" if r.get("label") else r["scenario"]
-        lines.append(f"| {name} | {100 * r['dispersion']:.0f} % | {r['cvm']:.3f} | {r['n_objects']} | "
-                     f"{r['median_crps_days']:.1f} d ({r['median_crps_pct']:.1f} %) | {r['p90_crps_days']:.1f} d | "
-                     f"{r['median_error_days']:+.1f} d |")
-    return "\n".join(lines)
+from leonid_core.store.artefact_store import ArtefactStore
 
 
 def write_backtest_outputs(store: ArtefactStore, out_dir: str | Path, runs: dict, *, figures: bool = True,
-                           example_history=None, cb_keys: dict[int, str] | None = None) -> dict:
-    """``runs``: {scenario: [{"dispersion", "score_key", "propagate_keys": {id: key}}...]}.
+                           cb_keys: dict[int, str] | None = None) -> dict:
+    """``runs``: {name: {"scenario", "cb_source", "choice": auto|given|sweep, "entries":
+    [{"dispersion", "score_key", "propagate_keys": {id: key}, "cases"}...]}} (the name is the
+    scenario, or ``<scenario>_<source>`` for the catalog runs of a C_B-source comparison).
 
     Writes OUTDIR/predictions.parquet (every scenario and dispersion; the columns say which),
-    scores.parquet, and figures; returns the per-scenario summaries with the sweep and the
-    chosen (CvM-optimal) dispersion. summary.json is written by the caller (it adds run info).
+    scores.parquet, objects.parquet, table2.md and the figures; returns the per-scenario
+    results (chosen d, how, the sweep). summary.json is written by the caller.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    preds, scores, table2, per_scenario = [], [], [], {}
-    for scenario, entries in runs.items():
+    preds, scores, per_scenario = [], [], {}
+    for name, run in runs.items():
+        entries = [e for e in run["entries"] if e["score_key"] is not None]
         sweep = []
         for e in entries:
-            if e["score_key"] is None:
-                continue
-            s = store.read_json("score", e["score_key"], "summary")
-            sweep.append({**s, "score_key": e["score_key"]})
+            sweep.append({**store.read_json("score", e["score_key"], "summary"), "score_key": e["score_key"]})
             scores.append(store.read_table("score", e["score_key"], "scores"))
-            for k in e["propagate_keys"].values():
-                preds.append(store.read_table("propagate", k, "predictions"))
+            preds += [store.read_table("propagate", k, "predictions") for k in e["propagate_keys"].values()]
         if not sweep:
             continue
-        best = choose_dispersion(sweep)
-        chosen_entry = next(e for e in entries if e["score_key"] == best["score_key"])
-        compute_s = sum(store.read_meta("propagate", k).get("compute_seconds", 0.0)
-                        for k in chosen_entry["propagate_keys"].values())
-        per_scenario[scenario] = {"chosen": {k: best[k] for k in SUMMARY_FIELDS},
-                                  "propagation_compute_s": compute_s,
-                                  "sweep": [{k: s[k] for k in SUMMARY_FIELDS} for s in sweep],
-                                  "chosen_summary": best}
-        src = chosen_entry.get("cb_source", "tle")
-        per_scenario[scenario]["cb_source"] = src
-        table2.append({**{k: best[k] for k in SUMMARY_FIELDS}, "propagation_compute_s": round(compute_s, 1),
-                       "cb_source": src, **({"label": CB_SOURCE_LABELS[src]} if src != "tle" else {})})
+        res = scenario_result(run.get("scenario", name), sweep, run["choice"])
+        chosen = next(e for e in entries if e["score_key"] == res["chosen_score_key"])
+        res["propagation_compute_s"] = sum(store.read_meta("propagate", k).get("compute_seconds", 0.0)
+                                           for k in chosen["propagate_keys"].values())
+        res["cases"] = chosen["cases"]
+        src = run.get("cb_source", "tle")
+        res["cb_source"] = src
+        if src != "tle":
+            res["label"] = CB_SOURCE_LABELS[src]
+        per_scenario[name] = res
         if figures:
-            _figures(store, out, scenario, best, sweep, src)
+            _figures(store, out, name, res, sweep, src)
     if preds:
         atomic_write_parquet(out / "predictions.parquet", pd.concat(preds, ignore_index=True))
     if scores:
         atomic_write_parquet(out / "scores.parquet", pd.concat(scores, ignore_index=True))
-    write_table2(out, table2)
+    write_table2(out, table2_rows(per_scenario))
     objects = {}
     if cb_keys:
         ob = objects_table(store, cb_keys)
@@ -88,9 +67,7 @@ def write_backtest_outputs(store: ArtefactStore, out_dir: str | Path, runs: dict
             objects = {"n": int(len(ob)), "truth_methods": ob["truth_method"].value_counts().to_dict(),
                        "start_offset_days_median": float(ob["start_offset_days"].median()),
                        "start_offset_days_max": float(ob["start_offset_days"].max())}
-    if figures and example_history is not None:
-        example_history(out)
-    return {"per_scenario": per_scenario, "table2": table2, "objects": objects}
+    return {"per_scenario": per_scenario, "objects": objects}
 
 
 def objects_table(store: ArtefactStore, cb_keys: dict[int, str]) -> pd.DataFrame:
@@ -119,10 +96,11 @@ def write_table2(out_dir: str | Path, rows: list[dict]) -> None:
     atomic_write_text(Path(out_dir) / "table2.md", table2_markdown(rows) + "\n")
 
 
-def _figures(store, out: Path, name: str, best: dict, sweep: list[dict], cb_source: str = "tle") -> None:
+def _figures(store, out: Path, name: str, res: dict, sweep: list[dict], cb_source: str = "tle") -> None:
     from leonid_core.plotting.backtest import plot_calibration, plot_dispersion_sweep, plot_score_histograms
 
-    sc = store.read_table("score", best["score_key"], "scores")
+    best = res["chosen"]
+    sc = store.read_table("score", res["chosen_score_key"], "scores")
     d = best["dispersion"]
     scenario = name
     title = (f"{best['scenario']}, d = {100 * d:.0f} %, {best['n_objects']} objects"

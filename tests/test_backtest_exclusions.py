@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from flows import stages
-from flows.commands.backtest import embedded_sample_dir
+from leonid_core.io.tle_store import embedded_sample_dir
 from flows.runtime import DirectExecutor
 from leonid_core.backtest.predict import ObjectExcluded
 from leonid_core.store.artefact_store import ArtefactStore
@@ -69,7 +69,7 @@ def test_unreadable_history_is_an_ingest_exclusion_and_the_rest_is_ingested(tmp_
 
 
 def test_setup_failure_is_an_exclusion_and_the_rest_is_set_up(tmp_path, monkeypatch):
-    import leonid_core.backtest.predict as predict
+    import leonid_core.backtest.setup as predict  # the cb stage's set-up
 
     real = predict.prepare_object
 

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from flows.commands.backtest import embedded_sample_dir
+from leonid_core.io.tle_store import embedded_sample_dir
 from leonid_core.backtest.report import score_predictions
 
 pytestmark = pytest.mark.slow

@@ -86,12 +86,14 @@ def test_discos_cb_is_2_2_area_over_mass_and_missing_objects_are_excluded_with_t
 def test_backtest_cli_needs_a_discos_table_for_the_discos_source(capsys, tmp_path):
     from flows.cli import main
 
-    assert main(["backtest", "--cb-source", "discos", "--out", str(tmp_path)]) == 1
+    # usage errors (exit 2), found before anything starts
+    assert main(["backtest", "--cb-source", "discos", "--out", str(tmp_path)]) == 2
     assert "--cb-source discos and --compare-cb-sources need --discos FILE" in capsys.readouterr().err
-    assert main(["backtest", "--compare-cb-sources", "--discos", str(tmp_path / "nope.parquet"),
-                 "--out", str(tmp_path)]) == 1
-    assert "nope.parquet is not a file" in capsys.readouterr().err
-    assert main(["forecast", "--cb-source", "discos"]) == 1
+    with pytest.raises(SystemExit) as exc:
+        main(["backtest", "--compare-cb-sources", "--discos", str(tmp_path / "nope.parquet"), "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "nope.parquet: no such file" in capsys.readouterr().err
+    assert main(["forecast", "--cb-source", "discos"]) == 2
     assert "--cb-source discos needs --discos FILE" in capsys.readouterr().err
 
 
@@ -113,7 +115,7 @@ def test_prediction_year_trace_and_characterise():
 
 # --------------------------------------------------------------------------- end to end (slow)
 def _sample(tmp_path, ids) -> Path:
-    from flows.commands.backtest import embedded_sample_dir
+    from leonid_core.io.tle_store import embedded_sample_dir
 
     src, dst = embedded_sample_dir(), tmp_path / "hist"
     (dst / "histories").mkdir(parents=True)
@@ -234,7 +236,7 @@ DESIGN = ["design", "--perigee-km", "340", "--apogee-km", "360", "--inc-deg", "5
 
 def test_design_takes_the_c_b_of_a_reference_object(capsys):
     from flows.cli import main
-    from flows.commands.backtest import embedded_sample_dir
+    from leonid_core.io.tle_store import embedded_sample_dir
 
     raw = pd.read_parquet(DISCOS).set_index("satno")
     assert main([*DESIGN, "--cb-source", "discos", "--discos", str(DISCOS), "--norad-id", "4814"]) == 0

@@ -22,7 +22,7 @@ def test_propagate_seed_case_json(capsys):
 
 def test_propagate_historical_space_weather_and_discos(capsys):
     args = ["propagate", "--perigee-km", "400", "--apogee-km", "420", "--inc-deg", "51.6",
-            "--discos", str(DATA / "catalog" / "discos_excerpt.parquet"), "--norad-id", "4814",
+            "--discos", str(DATA / "catalog" / "discos_excerpt.parquet"), "--norad-ids", "4814",
             "--epoch", "2023-01-01", "--days", "3650", "--space-weather", "historical", "--json"]
     assert main(args) == 0
     out = json.loads(capsys.readouterr().out)

@@ -82,7 +82,7 @@ def test_compliance_verdicts_for_a_design(capsys, tmp_path):
 
 
 def test_compliance_of_an_object_takes_its_orbit_and_cb_from_the_element_sets(capsys):
-    rc = main(["compliance", "--end-of-mission", "2024-01-01", "--histories", str(SAMPLE), "--norad-id", "41459",
+    rc = main(["compliance", "--end-of-mission", "2024-01-01", "--histories", str(SAMPLE), "--norad-ids", "41459",
                "--cases", "4", "--json"])
     assert rc == 0
     rep = json.loads(capsys.readouterr().out)

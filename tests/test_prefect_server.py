@@ -97,34 +97,12 @@ def test_trigger_parameter_parsing():
 
 @pytest.mark.slow
 def test_serve_and_trigger_through_a_real_prefect_server(tmp_path):
-    port = _free_port()
-    api = f"http://127.0.0.1:{port}/api"
-    home = tmp_path / "prefect-home"
-    home.mkdir()
-    base_env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
-    base_env.update(
-        PREFECT_HOME=str(home),
-        PREFECT_SERVER_ANALYTICS_ENABLED="false",
-        PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL="INFO",
-        DASK_LOGGING__DISTRIBUTED="warning",
-    )
-    server_env = dict(base_env,
-                      PREFECT_API_DATABASE_CONNECTION_URL=f"sqlite+aiosqlite:///{tmp_path / 'prefect.db'}",
-                      PREFECT_UI_ENABLED="false")
-    client_env = dict(base_env, PREFECT_API_URL=api)
     art = tmp_path / "artefacts"
     server = serve = None
-    server_log, serve_log = tmp_path / "server.log", tmp_path / "serve.log"
+    serve_log = tmp_path / "serve.log"
     t0 = time.time()
     try:
-        with open(server_log, "wb") as out:
-            server = subprocess.Popen(
-                [sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1",
-                 "--port", str(port)],
-                env=server_env, cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT,
-                start_new_session=True)
-        _wait_for(lambda: httpx.get(f"{api}/health", timeout=2).status_code == 200, 90,
-                  "the Prefect server's /api/health", [(server, server_log)])
+        server, api, client_env = _start_server(tmp_path)
         t_server = time.time() - t0
 
         with open(serve_log, "wb") as out:
@@ -188,3 +166,177 @@ def test_every_deployment_entrypoint_imports_with_matching_parameters():
         required = [p for p, v in sig.parameters.items() if v.default is inspect.Parameter.empty
                     and p not in (dep.get("parameters") or {})]
         assert not required, f"{dep['name']}: parameters without defaults {required}"
+
+
+def _start_server(tmp_path):
+    """A real Prefect server on 127.0.0.1 (its own home and SQLite database)."""
+    port = _free_port()
+    api = f"http://127.0.0.1:{port}/api"
+    home = tmp_path / "prefect-home"
+    home.mkdir()
+    base_env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    base_env.update(PREFECT_HOME=str(home), PREFECT_SERVER_ANALYTICS_ENABLED="false",
+                    PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL="INFO", DASK_LOGGING__DISTRIBUTED="warning")
+    server_env = dict(base_env, PREFECT_API_DATABASE_CONNECTION_URL=f"sqlite+aiosqlite:///{tmp_path / 'prefect.db'}",
+                      PREFECT_UI_ENABLED="false")
+    log = tmp_path / "server.log"
+    with open(log, "wb") as out:
+        server = subprocess.Popen([sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1",
+                                   "--port", str(port)], env=server_env, cwd=tmp_path, stdout=out,
+                                  stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        _wait_for(lambda: httpx.get(f"{api}/health", timeout=2).status_code == 200, 90,
+                  "the Prefect server's /api/health", [(server, log)])
+    except BaseException:
+        _stop(server)
+        raise
+    return server, api, dict(base_env, PREFECT_API_URL=api)
+
+
+def _post(api: str, path: str, body: dict) -> list:
+    r = httpx.post(f"{api}{path}", json=body, timeout=10)
+    r.raise_for_status()
+    return r.json()
+
+
+@pytest.mark.slow
+def test_backtest_deployment_through_the_rest_api(tmp_path):
+    """Issue 16 through the REST API of a real server: every parameter of the backtest
+    deployment is described (scenarios an enum), every artifact of a finished run has a key,
+    a second identical run shows its reused tasks as Cached, a log line names the output
+    folder; `trigger --wait` names a 409 and prints a failed run's reason."""
+    server = serve = None
+    art = tmp_path / "artefacts"
+    serve_log = tmp_path / "serve.log"
+    try:
+        server, api, env = _start_server(tmp_path)
+        with open(serve_log, "wb") as out:
+            serve = subprocess.Popen(
+                [sys.executable, "-m", "flows.cli", "serve", "--only", "backtest", "--artefacts", str(art),
+                 "--runner", "thread"], env=env, cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT,
+                start_new_session=True)
+
+        def deployment():
+            r = httpx.get(f"{api}/deployments/name/leonid-backtest/backtest", timeout=5)
+            return r.json() if r.status_code == 200 else None
+
+        dep = _wait_for(deployment, 90, "the served backtest deployment", [(serve, serve_log)])
+        props = dep["parameter_openapi_schema"]["properties"]
+        assert {"histories", "out", "scenarios", "dispersions", "lookback_study", "refresh"} <= set(props)
+        undescribed = [k for k, v in props.items() if not v.get("description")]
+        assert not undescribed, undescribed
+        assert "fraction" in props["dispersions"]["description"].lower()
+        untyped = [k for k, v in props.items() if not (v.get("type") or v.get("anyOf") or v.get("allOf")
+                                                        or v.get("$ref"))]
+        assert not untyped, untyped
+        enum = json.dumps(props["scenarios"]) + json.dumps(dep["parameter_openapi_schema"].get("definitions", {}))
+        assert all(s in enum for s in ("perfect", "historical", "predictive", "all"))
+
+        def trigger(*params, expect=0):
+            argv = [sys.executable, "-m", "flows.cli", "trigger", "backtest", "--wait", "--timeout", "400", "--json"]
+            for p in params:
+                argv += ["--param", p]
+            r = subprocess.run(argv, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=500,
+                               check=False)
+            assert r.returncode == expect, r.stdout + r.stderr + serve_log.read_text()[-4000:]
+            return r
+
+        small = ["norad_ids=[4814, 42775]", 'scenarios=["historical"]', "cases=2", "n_boot=10", "figures=false"]
+        runs = [json.loads(trigger(*small).stdout) for _ in range(2)]
+        assert [r["state"] for r in runs] == ["COMPLETED", "COMPLETED"]
+
+        for run in runs:
+            arts = _post(api, "/artifacts/filter", {"artifacts": {"flow_run_id": {"any_": [run["flow_run_id"]]}}})
+            assert {"backtest-report", "backtest-outputs", "backtest-table2", "backtest-stage-counts"} <= {
+                a["key"] for a in arts}
+            assert all(a["key"] for a in arts), [(a["type"], a["description"]) for a in arts if not a["key"]]
+            progress = [a["key"] for a in arts if a["type"] == "progress"]
+            assert len(progress) == len(set(progress)), progress  # one progress artifact per stage
+
+        def task_states(run):
+            trs = _post(api, "/task_runs/filter", {"flow_runs": {"id": {"any_": [run["flow_run_id"]]}}})
+            return {t["name"]: t["state"]["name"] for t in trs}
+
+        first, second = task_states(runs[0]), task_states(runs[1])
+        assert "Cached" not in first.values(), first
+        stage_tasks = {n: s for n, s in second.items() if n.split()[0] in ("ingest", "cb", "propagate", "score")}
+        assert stage_tasks and all(s == "Cached" for s in stage_tasks.values()), second
+        import re
+
+        batches = [n for n in stage_tasks if re.search(r"batch \d+/\d+: ", n)]  # "... batch i/n: ids"
+        for nid in ("4814", "42775"):  # the names list the objects
+            assert any(nid in n.split(": ")[-1] for n in batches if n.startswith("propagate")), stage_tasks
+
+        logs = _post(api, "/logs/filter", {"logs": {"flow_run_id": {"any_": [runs[1]["flow_run_id"]]}}})
+        out_lines = [lg["message"] for lg in logs if "outputs in" in lg["message"]]
+        assert out_lines, [lg["message"] for lg in logs]
+        folder = out_lines[-1].split("outputs in ")[1].split(" (")[0]
+        assert str(art) in folder and (pathlib.Path(folder) / "summary.json").is_file()
+        summary = json.loads((pathlib.Path(folder) / "summary.json").read_text())
+        assert summary["scenarios"]["historical"]["dispersion_choice"] == "auto"
+        assert summary["dispersion"] == 0.25  # the UI's default d is the CLI's auto d
+        cached_logs = [lg["message"] for lg in logs if "reused" in lg["message"]]
+        assert cached_logs
+
+        # a parameter the schema refuses: named as a 409, exit 2
+        bad = trigger("cases=\"many\"", expect=2)
+        assert "409" in bad.stderr and "Traceback" not in bad.stderr
+        # a run that fails: the reason is printed
+        failed = trigger("histories=/nonexistent", *small[1:], expect=1)
+        assert "FAILED" in failed.stderr and "/nonexistent" in failed.stderr and "index.csv" in failed.stderr
+    finally:
+        _stop(serve)
+        _stop(server)
+
+
+@pytest.mark.slow
+def test_installed_package_ships_the_deployment_file_and_serve_finds_it(tmp_path):
+    """`leonid serve` from an installed package: setuptools' build of the packages (what a wheel
+    holds) has deployments/prefect.yaml and catalogs/watch_list.csv; serve run from that copy in
+    another directory uses the packaged file; a ./deployments/prefect.yaml takes precedence."""
+    lib = tmp_path / "lib"
+    r = subprocess.run([sys.executable, "-c", "from setuptools import setup; setup()", "-q", "build_py",
+                        "--build-lib", str(lib)], cwd=PROJECT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for f in ("deployments/prefect.yaml", "catalogs/watch_list.csv", "flows/backtest.py", "flows/cli.py"):
+        assert (lib / f).is_file(), f
+    run = tmp_path / "elsewhere"
+    run.mkdir()
+    code = (f"import sys; sys.path.insert(0, {str(lib)!r})\nimport deployments, flows.cli\n"
+            f"assert deployments.__file__.startswith({str(lib)!r}), deployments.__file__\n"
+            "sys.exit(flows.cli.main(['serve', '--list']))")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_API")}
+    listing = subprocess.run([sys.executable, "-c", code], cwd=run, env=env, capture_output=True, text=True,
+                             timeout=120)
+    assert listing.returncode == 0, listing.stderr[-3000:]
+    assert f"deployments from {lib / 'deployments' / 'prefect.yaml'}" in listing.stdout
+    assert "backtest" in listing.stdout and "msfc-monthly" in listing.stdout
+    own = run / "deployments"
+    own.mkdir()
+    (own / "prefect.yaml").write_text("deployments:\n  - name: mine\n    entrypoint: flows/_demo.py:demo_flow\n")
+    listing = subprocess.run([sys.executable, "-c", code], cwd=run, env=env, capture_output=True, text=True,
+                             timeout=120)
+    assert f"deployments from {own / 'prefect.yaml'}" in listing.stdout and "mine" in listing.stdout
+    help_text = subprocess.run([sys.executable, "-m", "flows.cli", "serve", "--help"], capture_output=True,
+                               text=True, timeout=120).stdout
+    assert "./deployments/prefect.yaml" in help_text and "installed" in help_text
+
+
+def test_every_flow_parameter_is_described_and_typed():
+    """What the UI's run form shows: a description and a type for every parameter of every
+    deployed flow (no parameter whose only type is None)."""
+    import importlib
+
+    import yaml
+    from prefect.utilities.callables import parameter_schema
+
+    spec = yaml.safe_load((PROJECT / "deployments" / "prefect.yaml").read_text())
+    for dep in spec["deployments"]:
+        path, name = dep["entrypoint"].split(":")
+        fl = getattr(importlib.import_module(path.removesuffix(".py").replace("/", ".")), name)
+        props = parameter_schema(fl).model_dump()["properties"]
+        for p, v in props.items():
+            assert v.get("description"), f"{dep['name']}: parameter {p} has no description"
+            types = [v.get("type")] + [a.get("type") for a in v.get("anyOf", [])]
+            assert any(t not in (None, "null") for t in types) or v.get("allOf") or v.get("$ref") or \
+                v.get("items"), f"{dep['name']}: parameter {p} has no type: {v}"

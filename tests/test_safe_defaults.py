@@ -165,7 +165,7 @@ def _kill_quietly(*procs) -> None:
 def test_sigkill_of_leonid_backtest_takes_its_temporary_prefect_server_down(tmp_path):
     """A real ``leonid backtest`` (Prefect, temporary server) is SIGKILLed as soon as its
     server process exists; the server must be gone within seconds."""
-    from flows.commands.backtest import embedded_sample_dir
+    from leonid_core.io.tle_store import embedded_sample_dir
 
     src = embedded_sample_dir()
     hist = tmp_path / "hist"

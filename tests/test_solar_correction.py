@@ -160,8 +160,8 @@ def test_seed_method_is_beta_zero():
 @pytest.fixture(scope="module")
 def sample_setup():
     """A real embedded object (AALTO-1) set up as the backtest does."""
-    from flows.commands.backtest import embedded_sample_dir
-    from leonid_core.backtest.predict import prepare_object
+    from leonid_core.io.tle_store import embedded_sample_dir
+    from leonid_core.backtest.setup import prepare_object
     from leonid_core.elements.history import parse_history_file
     from leonid_core.io.spaceweather_files import latest_history
     from leonid_core.spaceweather.history import HistoricalSpaceWeather

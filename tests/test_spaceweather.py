@@ -633,7 +633,7 @@ def _cli(argv):
 
 
 def test_cli_json(capsys):
-    assert _cli(["spaceweather", "--file", str(CT_CSV), "--at", "2025-07-01T04:30", "--json"]) == 0
+    assert _cli(["spaceweather", "--space-weather-file", str(CT_CSV), "--at", "2025-07-01T04:30", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     h = load_space_weather(CT_CSV)
     assert out["last_observed_day"] == "2026-02-23" and out["first_day"] == "2025-03-01"
@@ -642,7 +642,7 @@ def test_cli_json(capsys):
     assert out["at"]["f107_obs_sfu"] == h.f107_obs[i]
     assert out["at"]["msis"]["f107_prev_day_obs_sfu"] == h.f107_obs[i - 1]
     assert out["at"]["msis"]["ap"][1] == h.ap_3h[i, 1]  # 04:30 is in the 03-06 UT interval
-    assert _cli(["spaceweather", "--file", str(AGI_TXT)]) == 0
+    assert _cli(["spaceweather", "--space-weather-file", str(AGI_TXT)]) == 0
     assert "last observed day:  2026-03-15" in capsys.readouterr().out
     with pytest.raises(SpaceWeatherCoverageError, match="2026-03-01T00:00:00Z"):
-        _cli(["spaceweather", "--file", str(AGI_TXT), "--at", "2026-03-01"])
+        _cli(["spaceweather", "--space-weather-file", str(AGI_TXT), "--at", "2026-03-01"])

@@ -17,12 +17,16 @@ def register(subparsers) -> None:
             "< 500 km). Prints, per filter, how many objects it removed and how many remain."
         ),
     )
-    p.add_argument("--satcat", required=True, type=Path, metavar="FILE", help="SATCAT CSV/JSON")
+    from flows.commands import _args as A
+
+    p.add_argument("--satcat", required=True, type=A.existing_file, metavar="FILE", help="SATCAT CSV/JSON")
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--histories", type=Path, metavar="DIR", help="histories directory (index.csv + histories/)")
-    src.add_argument("--store", type=Path, metavar="STORE", help="Parquet TLE store written by 'leonid ingest'")
-    p.add_argument("--filters", type=Path, metavar="JSON", help="filter definitions (default: leonid_core/data/whitepaper_filters.json)")
-    p.add_argument("--out", type=Path, metavar="CSV", help="write the selected SATCAT rows to this CSV")
+    src.add_argument("--histories", type=A.histories_dir, metavar="DIR",
+                     help="histories directory (index.csv + histories/)")
+    src.add_argument("--store", type=A.existing_dir, metavar="STORE", help="Parquet TLE store written by 'leonid ingest'")
+    p.add_argument("--filters", type=A.existing_file, metavar="JSON",
+                   help="filter definitions (default: leonid_core/data/whitepaper_filters.json)")
+    A.add_out_dir(p, what="selected SATCAT rows (catalog_selection.csv)")
     p.add_argument("--ids", action="store_true", help="include the selected NORAD ids in the output")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=run)
@@ -52,8 +56,10 @@ def run(args) -> int:
             histories = {i: read_object(args.store, i) for i in result.selected if i in present}
         result = result.extend(apply_tle_filters(result.selected, histories, args.filters))
     if args.out is not None and result.table is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        result.table.to_csv(args.out, index=False)
+        from leonid_core.io.atomic import atomic_write_text
+
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        atomic_write_text(Path(args.out) / "catalog_selection.csv", result.table.to_csv(index=False))
     if args.json:
         out = {
             "satcat": str(args.satcat),

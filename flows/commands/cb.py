@@ -23,16 +23,20 @@ def register(sub) -> None:
         "level steps) and reduced to one value over a lookback window ending at --at. "
         "Exit status 0 when converged, 3 when not (the output says why).",
     )
-    p.add_argument("--history", required=True, help="TLE history of ONE object: 2/3-line TLE, GP CSV or JSON")
+    from flows.commands import _args as A
+
+    p.add_argument("--history", required=True, type=A.existing_file, metavar="FILE",
+                   help="TLE history FILE of ONE object: 2/3-line TLE, GP CSV or JSON")
     p.add_argument("--format", default="auto",
-                   help="3le | 2le | spacetrack-gp-history-csv | gp-history-json | auto (by extension/content)")
-    p.add_argument("--norad", type=int, default=None, help="object to use if the file holds several")
-    p.add_argument("--at", default=None, help="estimation date, UTC ISO (default: last element set)")
-    p.add_argument("--lookback-days", default="30",
-                   help="window length [days] ending at --at, or 'all' (default 30)")
-    p.add_argument("--space-weather-file", default=None, help="observed space-weather file (CelesTrak/CSSI)")
-    p.add_argument("--figure", default=None, help="write the processed trace (PNG) here")
-    p.add_argument("--pairs-csv", default=None, help="write the per-pair table (CSV) here")
+                   choices=("auto", "3le", "2le", "spacetrack-gp-history-csv", "gp-history-json"),
+                   help="history format (default auto: by extension/content)")
+    A.add_norad_ids(p, "the object to use if the file holds several (one NORAD id)")
+    p.add_argument("--at", type=A.utc_date, default=None, metavar="DATE",
+                   help="estimation date, UTC ISO 8601 (default: the last element set)")
+    p.add_argument("--lookback-days", type=A.lookback_days, default=30.0, metavar="DAYS|all",
+                   help="window length [days > 0] ending at --at, or 'all' (default 30)")
+    A.add_space_weather_file(p)
+    A.add_out_dir(p, what="processed C_B trace (cb_trace.png) and the per-pair table (cb_pairs.csv)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
 
@@ -41,6 +45,7 @@ def _read_history(path: str, fmt: str, norad: int | None):
     from pathlib import Path
 
     from leonid_core.elements import history, tle
+    from leonid_core.errors import InputDataError, UsageError
 
     suffix = Path(path).suffix.lower()
     if fmt == "auto":
@@ -50,36 +55,36 @@ def _read_history(path: str, fmt: str, norad: int | None):
     else:
         df, report = history.parse_history_file(path, fmt)
     if len(df) == 0:
-        raise ValueError(f"{path}: no valid element sets ({report})")
+        raise InputDataError(f"{path}: no valid element sets ({report})")
     ids = sorted(df["norad_id"].unique())
     if norad is not None:
         df = df[df["norad_id"] == norad]
         if len(df) == 0:
-            raise ValueError(f"{path}: no element sets for NORAD {norad} (objects present: {ids})")
+            raise UsageError(f"--norad-ids: {path} has no element sets for NORAD {norad} (objects present: {ids})")
     elif len(ids) > 1:
-        raise ValueError(f"{path}: holds {len(ids)} objects {ids[:10]}; choose one with --norad")
+        raise UsageError(f"{path}: holds {len(ids)} objects {ids[:10]}; choose one with --norad-ids")
     return df.sort_values("epoch_mjd").reset_index(drop=True), report
 
 
 def run(args) -> int:
+    from pathlib import Path
+
     from leonid_core.io.spaceweather_files import latest_history
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
     from leonid_core.drag.estimation import instantaneous_cb_from_frame
     from leonid_core.drag.filtering import estimate_cb
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
-    if str(args.lookback_days).strip().lower() == "all":
-        lookback = None
-    else:
-        try:
-            lookback = float(args.lookback_days)
-        except ValueError:
-            raise ValueError(f"--lookback-days must be a number of days or 'all', not {args.lookback_days!r}") from None
-    df, report = _read_history(args.history, args.format, args.norad)
+    from leonid_core.errors import InputDataError, UsageError
+
+    if args.norad_ids and len(args.norad_ids) > 1:
+        raise UsageError(f"--norad-ids: give one object, got {len(args.norad_ids)}")
+    lookback = args.lookback_days
+    df, report = _read_history(args.history, args.format, args.norad_ids[0] if args.norad_ids else None)
     at = float(to_mjd(args.at)) if args.at else float(df["epoch_mjd"].iloc[-1])
     df = df[df["epoch_mjd"] <= at]
     if len(df) < 2:
-        raise ValueError(f"{args.history}: fewer than 2 element sets at or before {mjd_to_iso(at)}")
+        raise InputDataError(f"{args.history}: fewer than 2 element sets at or before {mjd_to_iso(at)}")
     history = latest_history(args.space_weather_file)
     sw = HistoricalSpaceWeather(history)
     inst = instantaneous_cb_from_frame(df, sw)
@@ -109,12 +114,15 @@ def run(args) -> int:
                    "n_quarantined": report.n_quarantined, "n_sets_up_to_at": int(len(df))},
         "space_weather": sw.description,
     }
-    if args.pairs_csv:
-        inst.pairs.to_csv(args.pairs_csv, index=False)
-    if args.figure:
+    if args.out:
+        from leonid_core.io.atomic import atomic_write_text
         from leonid_core.plotting.cb import plot_cb_trace
 
-        plot_cb_trace(inst, args.figure, space_weather=sw, at_mjd=at, estimate_lookback_days=lookback,
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        atomic_write_text(Path(args.out) / "cb_pairs.csv", inst.pairs.to_csv(index=False))
+        out["outputs"] = {"pairs_csv": str(Path(args.out) / "cb_pairs.csv"),
+                          "figure": str(Path(args.out) / "cb_trace.png")}
+        plot_cb_trace(inst, Path(args.out) / "cb_trace.png", space_weather=sw, at_mjd=at, estimate_lookback_days=lookback,
                       lookback_days=30.0, title=f"NORAD {out['norad_id']}: C_B up to {out['at']}")
     if args.json:
         from leonid_core.jsonable import to_jsonable

@@ -11,27 +11,32 @@ def register(sub) -> None:
                        description="The orbit at end of mission (a design's, or an object's latest element set "
                        "from --histories) -> dispersed lifetimes with the forecast space weather -> P(re-entry "
                        "within 5 / 25 years) and a verdict at --confidence.")
-    p.add_argument("--end-of-mission", required=True, metavar="DATE", help="end-of-mission date (UTC)")
-    p.add_argument("--histories", default=None, metavar="DIR", help="object: histories directory (with --norad-id); "
+    from flows.commands import _args as A
+
+    p.add_argument("--end-of-mission", required=True, type=A.utc_date, metavar="DATE",
+                   help="end-of-mission date (UTC ISO 8601)")
+    p.add_argument("--histories", type=A.histories_dir, default=None, metavar="DIR",
+                   help="object: histories directory (with --norad-ids); "
                    "the orbit is its latest element set up to the end of mission, C_B from its element sets")
-    p.add_argument("--norad-id", type=int, default=None, help="the object (--histories and/or --discos)")
-    p.add_argument("--discos", default=None, metavar="FILE", help="C_B = 2.2 x mean cross-section / mass of "
-                   "--norad-id from this DISCOS object table (instead of the element sets)")
+    A.add_norad_ids(p, "the object, one NORAD id (--histories and/or --discos)")
+    p.add_argument("--discos", type=A.existing_file, default=None, metavar="FILE",
+                   help="C_B = 2.2 x mean cross-section / mass of --norad-ids from this DISCOS object table "
+                        "(instead of the element sets)")
     add_orbit_arguments(p, required=False)
-    p.add_argument("--mass-kg", type=float, default=None, help="mass at end of mission [kg] (with --area-m2)")
-    p.add_argument("--cases", type=int, default=100, help="dispersed cases (default 100)")
-    p.add_argument("--dispersion", type=float, default=0.10, help="drag dispersion d (default 0.10)")
-    p.add_argument("--confidence", type=float, default=0.9, help="probability a rule must be met with (default 0.9)")
-    p.add_argument("--max-years", type=float, default=30.0, help="propagation horizon [years] (default 30)")
-    p.add_argument("--out", default=None, metavar="OUTDIR", help="write compliance.json, compliance.md and the figure")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--mass-kg", type=A.positive_float, default=None, help="mass at end of mission [kg] (with --area-m2)")
+    p.add_argument("--cases", type=A.positive_int, default=100, help="dispersed cases (default 100)")
+    p.add_argument("--dispersion", type=A.float_in(0.0, 9.999), default=0.10, help="drag dispersion d (default 0.10)")
+    p.add_argument("--confidence", type=A.float_in(0.0, 1.0), default=0.9, help="probability a rule must be met with (default 0.9)")
+    p.add_argument("--max-years", type=A.positive_float, default=30.0, help="propagation horizon [years] (default 30)")
+    A.add_out_dir(p, what="compliance.json, compliance.md and the figure")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
 
 def _object_orbit(args, eom_mjd: float, assumptions: list[str]):
-    """(MeanElements, epoch, C_B or None, subject) of --norad-id from --histories."""
-    from leonid_core.backtest.predict import mean_elements_from_row
+    """(MeanElements, epoch, C_B or None, subject) of --norad-ids from --histories."""
+    from leonid_core.backtest.setup import mean_elements_from_row
     from leonid_core.elements.history import parse_history_file
     from leonid_core.io.tle_store import resolve_histories_dir
     from leonid_core.timeutil import mjd_to_iso
@@ -55,6 +60,12 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
+    from leonid_core.errors import UsageError
+
+    if args.norad_ids and len(args.norad_ids) > 1:
+        raise UsageError(f"--norad-ids: give one object, got {len(args.norad_ids)}")
+    args.norad_id = args.norad_ids[0] if args.norad_ids else None
+
     from flows.commands.design import cb_from_args
     from leonid_core.dynamics.propagator import MeanElements
     from leonid_core.operations import design
@@ -67,11 +78,11 @@ def run(args) -> int:
     table = None
     if args.histories:
         if args.norad_id is None:
-            raise ValueError("--histories needs --norad-id")
+            raise ValueError("--histories needs --norad-ids")
         el, table, subject = _object_orbit(args, eom, assumptions)
     else:
         if None in (args.perigee_km, args.apogee_km, args.inc_deg):
-            raise ValueError("give the orbit (--perigee-km, --apogee-km, --inc-deg) or --histories with --norad-id")
+            raise ValueError("give the orbit (--perigee-km, --apogee-km, --inc-deg) or --histories with --norad-ids")
         el = MeanElements.from_perigee_apogee(args.perigee_km, args.apogee_km, args.inc_deg)
         subject = (f"NORAD {args.norad_id}" if args.norad_id else "design") + (
             f" {args.perigee_km:g} x {args.apogee_km:g} km, {args.inc_deg:g} deg")
@@ -81,7 +92,7 @@ def run(args) -> int:
         from leonid_core.catalog.discos import load_discos_cb
 
         if args.norad_id is None:
-            raise ValueError("--discos needs --norad-id")
+            raise ValueError("--discos needs --norad-ids")
         try:
             cb = load_discos_cb(args.discos, norad_ids=[args.norad_id]).cb_m2_per_kg(args.norad_id)
         except KeyError as exc:

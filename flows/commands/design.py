@@ -11,40 +11,44 @@ def register(sub) -> None:
                        "--cases dispersed cases with the forecast space weather (newest MSFC issue joined to the "
                        "observations, mean solar cycle beyond) -> lifetime percentiles and P(within 5 / 25 y).")
     add_orbit_arguments(p)
+    from flows.commands import _args as A
+
     p.add_argument("--cb-source", choices=("tle", "discos"), default=None,
                    help="take the C_B of an existing reference object --norad-id instead of --cb / --area-m2: "
                         "tle = filtered from its element sets in --histories, discos = 2.2 xSectAvg / mass "
                         "from the DISCOS table --discos")
     p.add_argument("--norad-id", type=int, default=None, help="the reference object of --cb-source")
-    p.add_argument("--histories", default=None, metavar="DIR", help="histories directory with the reference "
+    p.add_argument("--histories", type=A.histories_dir, default=None, metavar="DIR", help="histories directory with the reference "
                    "object (--cb-source tle)")
-    p.add_argument("--discos", default=None, metavar="FILE", help="DISCOS object table (--cb-source discos; "
+    p.add_argument("--discos", type=A.existing_file, default=None, metavar="FILE", help="DISCOS object table (--cb-source discos; "
                    "Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
-    p.add_argument("--launch-from", required=True, metavar="DATE", help="first launch date (UTC)")
-    p.add_argument("--launch-to", required=True, metavar="DATE", help="last launch date (UTC)")
-    p.add_argument("--step-months", type=int, default=6, help="months between launch dates (default 6)")
-    p.add_argument("--cases", type=int, default=50, help="dispersed cases per launch date (default 50)")
-    p.add_argument("--dispersion", type=float, default=0.10, help="drag dispersion d (default 0.10)")
-    p.add_argument("--max-years", type=float, default=30.0, help="propagation horizon [years] (default 30)")
-    p.add_argument("--size-propellant-years", type=float, default=None, metavar="N",
+    p.add_argument("--launch-from", required=True, type=A.utc_date, metavar="DATE", help="first launch date (UTC)")
+    p.add_argument("--launch-to", required=True, type=A.utc_date, metavar="DATE", help="last launch date (UTC)")
+    p.add_argument("--step-months", type=A.positive_int, default=6, help="months between launch dates (default 6)")
+    p.add_argument("--cases", type=A.positive_int, default=50, help="dispersed cases per launch date (default 50)")
+    p.add_argument("--dispersion", type=A.float_in(0.0, 9.999), default=0.10, help="drag dispersion d (default 0.10)")
+    p.add_argument("--max-years", type=A.positive_float, default=30.0, help="propagation horizon [years] (default 30)")
+    p.add_argument("--size-propellant-years", type=A.positive_float, default=None, metavar="N",
                    help="also size the propellant that holds --hold-sma-alt-km for N years (needs --thrust-n, "
                    "--isp-s, --mass-kg, --hold-sma-alt-km)")
-    p.add_argument("--confidence", type=float, default=0.9, help="share of cases the sizing covers (default 0.9)")
+    p.add_argument("--confidence", type=A.float_in(0.0, 1.0), default=0.9, help="share of cases the sizing covers (default 0.9)")
     add_propulsion_arguments(p)
-    p.add_argument("--out", default=None, metavar="OUTDIR", help="write design.json, design.md and the figure")
-    p.add_argument("--json", action="store_true")
+    A.add_out_dir(p, what="design.json, design.md and the figure")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
 
 def add_orbit_arguments(p, required: bool = True) -> None:
     """Mean perigee/apogee/inclination and the C_B (given, or Cd A / m)."""
-    p.add_argument("--perigee-km", type=float, required=required, help="mean perigee altitude [km]")
-    p.add_argument("--apogee-km", type=float, required=required, help="mean apogee altitude [km]")
-    p.add_argument("--inc-deg", type=float, required=required, help="inclination [deg]")
-    p.add_argument("--cb", type=float, default=None, help="ballistic coefficient Cd A / m [m^2/kg] (at the wet mass)")
-    p.add_argument("--area-m2", type=float, default=None, help="mean cross-section [m^2] (with --mass-kg)")
-    p.add_argument("--cd", type=float, default=2.2, help="drag coefficient with --area-m2 (default 2.2)")
+    from flows.commands import _args as A
+
+    p.add_argument("--perigee-km", type=A.float_in(0.0, 100000.0), required=required, help="mean perigee altitude [km]")
+    p.add_argument("--apogee-km", type=A.float_in(0.0, 100000.0), required=required, help="mean apogee altitude [km]")
+    p.add_argument("--inc-deg", type=A.float_in(0.0, 180.0, unit=" deg"), required=required, help="inclination [deg]")
+    p.add_argument("--cb", type=A.float_in(1e-6, 100.0, unit=" m^2/kg"), default=None, help="ballistic coefficient Cd A / m [m^2/kg] (at the wet mass)")
+    p.add_argument("--area-m2", type=A.positive_float, default=None, help="mean cross-section [m^2] (with --mass-kg)")
+    p.add_argument("--cd", type=A.positive_float, default=2.2, help="drag coefficient with --area-m2 (default 2.2)")
 
 
 def cb_from_args(args) -> tuple[float, str]:

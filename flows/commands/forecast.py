@@ -8,43 +8,47 @@ MAX_LISTED = 10
 
 
 def register(sub) -> None:
+    from flows.commands import _args as A
     from flows.runtime import add_runtime_arguments
     from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
+    from leonid_core.backtest.scenarios import DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_DISPERSION
 
     p = sub.add_parser("forecast", help="deorbit-date distribution of objects flying at a date",
                        description="Latest element sets -> C_B -> observed space weather, then the MSFC forecast "
                        "published by the date -> Monte Carlo deorbit-date distribution (predictive-scenario "
                        "dispersion). Data ages are reported; old element sets or space weather give warnings.")
-    p.add_argument("--histories", default=None, metavar="DIR",
+    p.add_argument("--histories", type=A.histories_dir, default=None, metavar="DIR",
                    help="local histories directory (index.csv + histories/); default: the embedded sample, or "
                    "with --watch-list / --norad-ids the latest element sets fetched online (cached)")
-    p.add_argument("--watch-list", default=None, help="CSV with a norad_id column (objects to forecast)")
-    p.add_argument("--norad-ids", default=None, help="comma list: only these objects")
-    p.add_argument("--at", default=None, help="forecast date (ISO, UTC; default: the current time)")
-    p.add_argument("--cases", type=int, default=100, help="dispersed cases (default 100)")
-    p.add_argument("--dispersion", type=float, default=0.10, help="drag dispersion d (default 0.10)")
-    p.add_argument("--lookback-days", type=float, default=0.0,
-                   help="C_B window ending at the latest element set [days] (default 0 = all data)")
+    p.add_argument("--watch-list", type=A.existing_file, default=None, metavar="CSV",
+                   help="CSV with a norad_id column (objects to forecast)")
+    A.add_norad_ids(p)
+    p.add_argument("--at", type=A.utc_date, default=None, metavar="DATE",
+                   help="forecast date, UTC ISO 8601 (default: the current time)")
+    p.add_argument("--cases", type=A.positive_int, default=DEFAULT_FORECAST_CASES,
+                   help=f"dispersed cases (default {DEFAULT_FORECAST_CASES})")
+    p.add_argument("--dispersion", type=A.float_in(0.0, 9.999), default=DEFAULT_FORECAST_DISPERSION, metavar="D",
+                   help=f"drag dispersion d as a fraction (default {DEFAULT_FORECAST_DISPERSION:g})")
+    p.add_argument("--lookback-days", type=A.lookback_days, default=None, metavar="DAYS|all",
+                   help="C_B window ending at the latest element set [days > 0], or 'all' (default all)")
     p.add_argument("--cb-source", choices=("tle", "discos"), default="tle",
                    help="tle = C_B estimated from the element sets (default); discos = 2.2 xSectAvg / mass "
                         "from the DISCOS table of --discos")
-    p.add_argument("--discos", default=None, metavar="FILE",
+    p.add_argument("--discos", type=A.existing_file, default=None, metavar="FILE",
                    help="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
     p.add_argument("--cb-method", default=DEFAULT_CB_METHOD, choices=CB_METHODS,
                    help=f"C_B estimation and propagation density (default {DEFAULT_CB_METHOD}; seed = NRLMSISE-00 "
                    "alone), as leonid backtest")
-    p.add_argument("--tle-warn-days", type=float, default=3.0,
-                   help="warn when the latest element set is older than this at the date (default 3)")
-    p.add_argument("--space-weather-warn-days", type=float, default=7.0,
-                   help="warn when observed space weather ends more than this before the date (default 7)")
-    p.add_argument("--space-weather-file", default=None, help="observed space-weather file (default: newest packaged "
-                   "or downloaded)")
+    p.add_argument("--tle-warn-days", type=A.nonnegative_float, default=3.0,
+                   help="warn when the latest element set is older than this at the date [days] (default 3)")
+    p.add_argument("--space-weather-warn-days", type=A.nonnegative_float, default=7.0,
+                   help="warn when observed space weather ends more than this before the date [days] (default 7)")
+    A.add_space_weather_file(p)
     p.add_argument("--solar-forecast", default="default", choices=("msfc", "anchored", "default"),
                    help="solar-cycle forecast: msfc (NASA MSFC issue as published), anchored (MSFC anchored to the "
                         "observed recent level), default (= anchored)")
-    p.add_argument("--out", default=None, metavar="OUTDIR",
-                   help="write forecast.json, forecast.md and the deorbit-date figure to OUTDIR")
-    p.add_argument("--json", action="store_true")
+    A.add_out_dir(p, what="forecast.json, forecast.md and the deorbit-date figure")
+    p.add_argument("--json", action="store_true", help="print the forecast as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_runtime_arguments(p)
     p.set_defaults(func=run)
@@ -57,27 +61,36 @@ def run(args) -> int:
 
     from flows.runtime import configure_prefect_env, refresh_stages, run_flow
 
-    configure_prefect_env()
-    from flows.commands.backtest import embedded_sample_dir
-    from flows.forecast import default_at, forecast, forecast_flow
-    from tasks.progress import announce, progress_enabled
+    from flows.commands._args import check_norad_ids_in_index
+    from leonid_core.errors import UsageError
+    from leonid_core.io.tle_store import embedded_sample_dir, read_watch_list
 
     if args.cb_source == "discos" and not args.discos:
-        raise ValueError("--cb-source discos needs --discos FILE (a DISCOS object table)")
+        raise UsageError("--cb-source discos needs --discos FILE (a DISCOS object table)")
+    if args.watch_list:
+        read_watch_list(args.watch_list)  # a bad watch-list fails here, before anything starts
+    if args.histories:
+        check_norad_ids_in_index(args.histories, args.norad_ids)
+    configure_prefect_env()
+    from flows.forecast import default_at, forecast_flow, forecast_from_parameters
+    from tasks.progress import announce, progress_enabled
+
     progress_enabled(not args.quiet and not args.json)
     at = args.at or default_at()
     histories = args.histories or (None if (args.watch_list or args.norad_ids) else str(embedded_sample_dir()))
     announce(f"forecast at {at}" + (f"; outputs in {args.out}" if args.out else ""))
     params = dict(histories=histories, watch_list=args.watch_list, at=at, cases=args.cases,
-                  dispersion=args.dispersion, lookback_days=args.lookback_days or None, out=args.out,
+                  dispersion=args.dispersion, lookback_days=args.lookback_days, out=args.out,
                   artefacts=args.artefacts, refresh=refresh_stages(args), tle_warn_days=args.tle_warn_days,
                   space_weather_warn_days=args.space_weather_warn_days, space_weather_file=args.space_weather_file,
                   solar_forecast=args.solar_forecast,
                   cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
-                  cb_method=args.cb_method,
-                  norad_ids=[int(s) for s in args.norad_ids.split(",")] if args.norad_ids else None)
-    s = run_flow(forecast_flow, params, impl=forecast, no_prefect=args.no_prefect, runner=args.runner,
-                 dask_address=args.dask_address, n_workers=args.workers)
+                  cb_method=args.cb_method, norad_ids=args.norad_ids)
+    flow_params = {k: ("" if v is None else v) for k, v in params.items()} | {
+        "lookback_days": "all" if params["lookback_days"] is None else params["lookback_days"],
+        "norad_ids": params["norad_ids"] or [], "refresh": params["refresh"] or []}
+    s = run_flow(forecast_flow, flow_params, impl=forecast_from_parameters, no_prefect=args.no_prefect,
+                 runner=args.runner, dask_address=args.dask_address, n_workers=args.workers)
     if args.json:
         print(json.dumps(s, indent=2, default=str))
         return 0 if s["forecasts"] else 1

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 
 def register(subparsers) -> None:
@@ -17,17 +16,19 @@ def register(subparsers) -> None:
             "STORE/_ingest_report.json. Prints the ingest report."
         ),
     )
-    p.add_argument("--histories", required=True, type=Path, metavar="DIR", help="histories directory (index.csv + histories/)")
-    p.add_argument("--out", required=True, type=Path, metavar="STORE", help="Parquet store directory (created if needed)")
+    from flows.commands import _args as A
+
+    p.add_argument("--histories", required=True, type=A.output_dir, metavar="DIR",
+                   help="histories directory (index.csv + histories/); with --from-spacetrack it is created/updated")
+    A.add_out_dir(p, required=True, what="Parquet TLE store")
     p.add_argument("--from-spacetrack", action="store_true",
                    help="first download the --norad-ids objects' Space-Track gp_history into DIR (index.csv merged; "
                         "credentials from SPACETRACK_USERNAME/SPACETRACK_PASSWORD or the Prefect Secret block "
                         "'spacetrack-credentials'; raw replies cached, never re-requested)")
-    p.add_argument("--norad-ids", default=None, metavar="IDS",
-                   help="comma-separated NORAD ids to download with --from-spacetrack")
+    A.add_norad_ids(p, "NORAD ids to download with --from-spacetrack")
     p.add_argument("--strict", action="store_true", help="fail at the first malformed record instead of quarantining it")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--max-entries", type=int, default=50, metavar="N", help="quarantine entries to print (default 50)")
+    p.add_argument("--max-entries", type=A.nonnegative_int, default=50, metavar="N", help="quarantine entries to print (default 50)")
     p.set_defaults(func=run)
 
 
@@ -37,12 +38,7 @@ def _download(args) -> None:
     from flows.credentials import spacetrack_credentials
     from leonid_core.io.latest_elements import fetch_spacetrack_histories
 
-    try:
-        ids = [int(s) for s in (args.norad_ids or "").split(",") if s.strip()]
-    except ValueError:
-        raise ValueError(f"--norad-ids must be comma-separated integers, not {args.norad_ids!r}") from None
-    if not ids:
-        raise ValueError("--from-spacetrack needs --norad-ids (the objects to download)")
+    ids = list(args.norad_ids)  # parsed and checked by argparse
     from leonid_core.io.spacetrack import SpaceTrackCredentialsError
 
     try:
@@ -56,10 +52,22 @@ def _download(args) -> None:
 def run(args) -> int:
     from leonid_core.io.tle_store import ingest_histories_dir
 
+    import argparse
+
+    from flows.commands._args import histories_dir
+    from leonid_core.errors import UsageError
+
     if args.from_spacetrack:
+        if not args.norad_ids:
+            raise UsageError("--from-spacetrack needs --norad-ids")
         _download(args)
     elif args.norad_ids:
-        raise ValueError("--norad-ids is only used with --from-spacetrack here")
+        raise UsageError("--norad-ids is only used with --from-spacetrack here")
+    else:
+        try:
+            histories_dir(args.histories)
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"--histories: {exc}") from None
     report = ingest_histories_dir(args.histories, args.out, strict=args.strict)
     if args.json:
         out = {"histories": str(args.histories), "store": str(args.out), **report.to_dict(max_entries=args.max_entries)}

@@ -26,8 +26,10 @@ def register(sub) -> None:
         "server at $PREFECT_API_URL; runs execute in this machine's processes. "
         "Stop with Ctrl-C.",
     )
-    p.add_argument("--prefect-file", default=None,
-                   help="deployment definitions (default: deployments/prefect.yaml of this checkout)")
+    p.add_argument("--prefect-file", default=None, metavar="YAML",
+                   help="deployment definitions (default: ./deployments/prefect.yaml when the current "
+                        "directory has one, else the deployments/prefect.yaml installed with leonid; "
+                        "`leonid serve --list` prints the file used)")
     p.add_argument("--only", action="append", default=[], metavar="DEPLOYMENT",
                    help="serve only this deployment (repeatable); default: all")
     p.add_argument("--artefacts", metavar="DIR", default=None,
@@ -38,7 +40,9 @@ def register(sub) -> None:
                    help="task runner of served runs (sets $LEONID_RUNNER; default dask)")
     p.add_argument("--dask-address", default=None,
                    help="existing Dask scheduler for served runs (sets $LEONID_DASK_ADDRESS)")
-    p.add_argument("--limit", type=int, default=None,
+    from flows.commands import _args as A
+
+    p.add_argument("--limit", type=A.positive_int, default=None,
                    help="maximum number of concurrent flow runs (default: unlimited)")
     p.add_argument("--no-pause-on-shutdown", action="store_true",
                    help="keep schedules active when this process stops")
@@ -47,12 +51,23 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def packaged_prefect_file() -> pathlib.Path:
+    """``deployments/prefect.yaml`` as installed with the package (package data); in a source
+    tree whose install predates that package, the file next to ``flows/``."""
+    from importlib.resources import files
+
+    try:
+        return pathlib.Path(str(files("deployments").joinpath("prefect.yaml")))
+    except ModuleNotFoundError:
+        return _PROJECT_DIR / "deployments" / "prefect.yaml"
+
+
 def find_prefect_file(path: str | None) -> pathlib.Path:
-    """The deployment file: ``path``, else ``deployments/prefect.yaml`` of this checkout or
-    of the current directory."""
+    """The deployment file: ``path``; else ``./deployments/prefect.yaml`` of the current
+    directory (a user's own definitions take precedence); else the packaged one."""
     candidates = [pathlib.Path(path)] if path else [
-        _PROJECT_DIR / "deployments" / "prefect.yaml",
         pathlib.Path.cwd() / "deployments" / "prefect.yaml",
+        packaged_prefect_file(),
     ]
     for c in candidates:
         if c.is_file():
@@ -118,6 +133,21 @@ def load_flow(entrypoint: str):
     return flow
 
 
+def resolve_watch_list(path: str) -> str:
+    """An absolute watch-list path: as given when it exists (relative to the current
+    directory), else the file of that name shipped in the ``catalogs`` package
+    (``catalogs/watch_list.csv`` works from an installed leonid too)."""
+    p = pathlib.Path(path).expanduser()
+    if p.is_file():
+        return str(p.resolve())
+    from importlib.resources import files
+
+    packaged = pathlib.Path(str(files("catalogs").joinpath(p.name)))
+    if p.parts[:1] == ("catalogs",) and packaged.is_file():
+        return str(packaged)
+    raise FileNotFoundError(f"watch-list {path}: no such file (and no packaged catalogs/{p.name})")
+
+
 def build_deployments(definitions: list[dict[str, Any]], *, watch_list: str | None = None):
     """RunnerDeployments for the definitions (module-path entrypoints, UTC cron schedules)."""
     from prefect.deployments.runner import EntrypointType
@@ -127,8 +157,8 @@ def build_deployments(definitions: list[dict[str, Any]], *, watch_list: str | No
     for d in definitions:
         flow = load_flow(d["entrypoint"])
         params = dict(d.get("parameters") or {})
-        if watch_list is not None and "watch_list" in params:
-            params["watch_list"] = watch_list
+        if "watch_list" in params:
+            params["watch_list"] = resolve_watch_list(watch_list or params["watch_list"])
         schedules = []
         for s in d.get("schedules") or []:
             common = {"timezone": s.get("timezone", "UTC"), "active": bool(s.get("active", True)),
@@ -173,6 +203,7 @@ def run(args) -> int:
                              f"{prefect_file} defines: {', '.join(sorted(names))}")
         definitions = [d for d in definitions if d["name"] in set(args.only)]
     if args.list:
+        print(f"deployments from {prefect_file}")
         for d in definitions:
             crons = ", ".join(f"{s.get('cron') or s.get('interval') or s.get('rrule')} "
                               f"{s.get('timezone', 'UTC')}" for s in d.get("schedules") or [])

@@ -25,18 +25,21 @@ def register(subparsers) -> None:
             "F10.7 for the next months."
         ),
     )
-    p.add_argument("--at", help="date (YYYY-MM-DD or ISO time, UTC) of the simulation start")
+    from flows.commands import _args as A
+
+    p.add_argument("--at", type=A.utc_date, metavar="DATE", help="date (YYYY-MM-DD or ISO time, UTC) of the simulation start")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.add_argument("--months", type=int, default=12, help="number of months after the date's month (default 12)")
+    p.add_argument("--months", type=A.positive_int, default=12,
+                   help="number of months after the date's month (default 12)")
     p.add_argument(
         "--rule", default="next-month", choices=["next-month", "mid-month"], help="publication-lag rule"
     )
-    p.add_argument("--archive-dir", action="append", help="MSFC issue folder(s) (default: packaged + cache)")
+    p.add_argument("--archive-dir", action="append", type=A.existing_dir, metavar="DIR",
+                   help="MSFC issue folder(s), repeatable (default: packaged + cache)")
     p.add_argument("--update-cache", action="store_true", help="download issues newer than the archive first")
-    p.add_argument("--space-weather-file", default=None,
-                   help="observed space-weather file the issue is joined to (default: the newest observed of the "
-                        "cached downloads and packaged files)")
-    p.add_argument("--score", metavar="OUTDIR", help="score all issues; write scores.parquet/csv and figures")
+    A.add_space_weather_file(p)
+    p.add_argument("--score", type=A.output_dir, metavar="DIR",
+                   help="score all issues; write scores.parquet/csv and figures into DIR")
     p.add_argument("--method", default=None, metavar="NAME",
                    help="solar-cycle forecast method: msfc (NASA MSFC as published), anchored (MSFC anchored to "
                         "the observed recent level), default (= anchored); with --score a comma list or 'all' "
@@ -58,8 +61,9 @@ def run(args) -> int:
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     if not args.at and not args.score:
-        print("leonid solar-forecast: give --at DATE and/or --score OUTDIR", file=sys.stderr)
-        return 2
+        from leonid_core.errors import UsageError
+
+        raise UsageError("give --at DATE and/or --score DIR")
     archive = _load_archive(args)
     if args.update_cache:
         from leonid_core.io.msfc_files import update_cache

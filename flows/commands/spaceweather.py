@@ -1,8 +1,8 @@
 """``leonid spaceweather``: which space-weather file is used, its coverage, and values at a date.
 
-    leonid spaceweather [--file PATH | --download [--url URL]] [--at DATE] [--include-predicted] [--json]
+    leonid spaceweather [--space-weather-file FILE | --download [--url URL]] [--at DATE] [--include-predicted] [--json]
 
-Without ``--file``/``--download`` the newest of the cached download and the packaged offline
+Without ``--space-weather-file``/``--download`` the newest of the cached download and the packaged offline
 files is used (``leonid_core.io.spaceweather_files.latest_history``).
 """
 
@@ -23,11 +23,15 @@ def register(subparsers) -> None:
         ),
     )
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--file", metavar="PATH", help="space-weather file (SW-All.csv/.txt, SpaceWeather-All-v1.2.txt)")
+    from flows.commands import _args as A
+
+    src.add_argument("--space-weather-file", type=A.existing_file, metavar="FILE",
+                     help="space-weather file (SW-All.csv/.txt, SpaceWeather-All-v1.2.txt)")
     src.add_argument("--download", action="store_true", help="refresh the cached CelesTrak file first and use it")
     p.add_argument("--url", default=None, help="download URL (default: CelesTrak SW-All.csv)")
-    p.add_argument("--max-age-days", type=float, default=1.0, help="re-download if the cache is older (default 1)")
-    p.add_argument("--at", metavar="DATE", help="UTC date/time (ISO 8601) to show values for")
+    p.add_argument("--max-age-days", type=A.nonnegative_float, default=1.0,
+                   help="re-download if the cache is older [days] (default 1)")
+    p.add_argument("--at", type=A.utc_date, metavar="DATE", help="UTC date/time (ISO 8601) to show values for")
     p.add_argument(
         "--include-predicted",
         action="store_true",
@@ -45,9 +49,9 @@ def _summary(args: argparse.Namespace) -> dict:
     from leonid_core.io.spaceweather_files import CELESTRAK_SW_URL, download_space_weather, latest_history
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
-    if args.file:
-        history = load_space_weather(args.file)
-        chosen = "--file"
+    if args.space_weather_file:
+        history = load_space_weather(args.space_weather_file)
+        chosen = "--space-weather-file"
     elif args.download:
         path = download_space_weather(args.url or CELESTRAK_SW_URL, max_age_days=args.max_age_days)
         history = load_space_weather(path)

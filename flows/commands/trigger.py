@@ -22,7 +22,9 @@ def register(sub) -> None:
                    help="flow parameter (repeatable); VALUE is parsed as JSON when it can be "
                         "(numbers, lists, true/false, null), else taken as a string")
     p.add_argument("--wait", action="store_true", help="wait for the run to finish")
-    p.add_argument("--timeout", type=float, default=None,
+    from flows.commands import _args as A
+
+    p.add_argument("--timeout", type=A.positive_float, default=None,
                    help="with --wait: give up after this many seconds (default: no limit)")
     p.add_argument("--json", action="store_true", help="print the run as JSON")
     p.set_defaults(func=run)
@@ -80,13 +82,17 @@ def run(args) -> int:
     import httpx
     from prefect.deployments import run_deployment
 
+    from leonid_core.errors import InputDataError
+
     timeout = args.timeout if args.wait else 0
     try:
         full_name = resolve_deployment_name(args.deployment)
         flow_run = run_deployment(full_name, parameters=params, timeout=timeout, as_subflow=False,
                                   poll_interval=2)
-    except httpx.HTTPError as exc:
-        raise ValueError(f"cannot reach the Prefect API at {url}: {exc}") from exc
+    except httpx.HTTPStatusError as exc:
+        raise api_refusal(exc, args.deployment) from None
+    except httpx.TransportError as exc:
+        raise InputDataError(f"cannot reach the Prefect API at {url}: {exc}") from None
     state = flow_run.state
     ui = url.removesuffix("/api")
     info = {"deployment": full_name, "flow_run_id": str(flow_run.id), "flow_run_name": flow_run.name,
@@ -101,5 +107,45 @@ def run(args) -> int:
         if state is None or not state.is_final():
             print(f"leonid trigger: run not finished after {args.timeout} s", file=sys.stderr)
             return 3
-        return 0 if state.is_completed() else 1
+        if not state.is_completed():
+            print(f"leonid trigger: error: run {flow_run.name} ended {state.type.value}: {failure_reason(flow_run)}",
+                  file=sys.stderr)
+            return 1
     return 0
+
+
+def failure_reason(flow_run) -> str:
+    """Why a finished run did not complete: the state's message (Prefect puts the flow's
+    exception there) and the run's last ERROR log line, else the state name."""
+    state = flow_run.state
+    parts = [(state.message or "").strip()] if state and state.message else []
+    try:
+        from prefect.client.orchestration import get_client
+        from prefect.client.schemas.filters import LogFilter, LogFilterFlowRunId, LogFilterLevel
+
+        with get_client(sync_client=True) as client:
+            logs = client.read_logs(log_filter=LogFilter(flow_run_id=LogFilterFlowRunId(any_=[flow_run.id]),
+                                                         level=LogFilterLevel(ge_=40)))
+        lines = [ln.strip() for lg in logs for ln in lg.message.splitlines() if ln.strip()]
+        if lines and not any(lines[-1] in p for p in parts):
+            parts.append(lines[-1])
+    except Exception:  # noqa: BLE001, S110 - the state's own message is still reported
+        pass
+    return " | ".join(parts) or (state.name if state else "no state")
+
+
+def api_refusal(exc, deployment: str):
+    """A LeonidError for an HTTP error answer of the API, named for what it is."""
+    from leonid_core.errors import InputDataError, UsageError
+
+    code = exc.response.status_code
+    try:
+        detail = exc.response.json().get("detail", exc.response.text)
+    except ValueError:
+        detail = exc.response.text
+    if code == 409:
+        return UsageError(f"the Prefect server refused the run of {deployment!r} (409 Conflict: the parameters "
+                          f"do not validate against the deployment's schema): {detail}")
+    if code == 404:
+        return UsageError(f"the Prefect server has no deployment {deployment!r} (404): {detail}")
+    return InputDataError(f"the Prefect API answered {code} for {deployment!r}: {detail}")

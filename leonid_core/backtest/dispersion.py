@@ -36,30 +36,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
-#: Scenarios of the whitepaper's validation process; only 'predictive' disperses the flux
-SCENARIOS = ("perfect", "historical", "predictive")
-#: ``--dispersion auto``: the drag dispersion d per C_B method and scenario, chosen by the
-#: Cramer-von Mises score of the rank percentiles on the 90 shared objects (2026-12-15 sweeps,
-#: bench/accuracy/table2_oos.py; README "Measured results"). Historical: re-swept for both
-#: methods out of sample (seed CvM 0.408 at 35 %, solar-corrected 0.408 at 25 %). Perfect and
-#: predictive: the issue-5 sweep of the seed method (CvM-optimal 5 % and 25 %), not re-swept
-#: for the solar-corrected method or the anchored solar forecast (compute budget).
-AUTO_DISPERSION = {
-    "solar-corrected": {"perfect": 0.05, "historical": 0.25, "predictive": 0.25},
-    "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.25},
-}
+from leonid_core.backtest.scenarios import (  # noqa: F401 - re-exported: the auto d table lives with the scenarios
+    AUTO_DISPERSION,
+    SCENARIOS,
+    auto_dispersion,
+)
+
 #: monaco sample methods accepted here (monaco.SampleMethod values)
 SAMPLE_METHODS = ("random", "sobol_random", "halton_random", "latin_hypercube")
 DEFAULT_SAMPLE_METHOD = "sobol_random"
-
-
-def auto_dispersion(scenario: str, cb_method: str) -> float:
-    """The ``auto`` d of a scenario for a C_B method (see :data:`AUTO_DISPERSION`)."""
-    if cb_method not in AUTO_DISPERSION:
-        raise ValueError(f"unknown C_B method {cb_method!r}; expected one of {', '.join(AUTO_DISPERSION)}")
-    if scenario not in SCENARIOS:
-        raise ValueError(f"unknown scenario {scenario!r}; expected one of {SCENARIOS}")
-    return float(AUTO_DISPERSION[cb_method][scenario])
 
 
 def stable_seed(*parts) -> int:

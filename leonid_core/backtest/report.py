@@ -48,8 +48,30 @@ def prediction_matrix(pred: pd.DataFrame):
     start = pred.groupby("norad_id")["start_mjd"].first().loc[ids].to_numpy(float)
     censor = np.where(np.isfinite(c).any(axis=1), np.nanmax(np.where(np.isfinite(c), c, -np.inf), axis=1),
                       np.nanmax(x, axis=1))
+    _check_censoring_reaches_truth(pred, ids, x, censor, truth)
     cp = apply_censoring(x, censor, truth)
     return ids, cp.predicted_mjd, cp.n_censored, truth, start
+
+
+def _check_censoring_reaches_truth(pred: pd.DataFrame, ids, x, censor, truth) -> None:
+    """An object with censored cases whose propagation ended before its truth cannot be
+    scored: say why -- the space-weather coverage ended (status ``coverage_end``: use a file
+    that covers the truth) or the maximum duration was too short."""
+    from leonid_core.errors import InputDataError
+    from leonid_core.timeutil import mjd_to_iso
+
+    bad = np.isnan(x).any(axis=1) & ~(censor > truth)
+    for i in np.flatnonzero(bad):
+        nid = int(ids[i])
+        status = set(pred.loc[pred["norad_id"] == nid, "status"].astype(str)) if "status" in pred else set()
+        end, true = mjd_to_iso(float(censor[i]))[:10], mjd_to_iso(float(truth[i]))[:10]
+        if "coverage_end" in status:
+            raise InputDataError(
+                f"object {nid}: the space weather ends {end}, before the true 300 km crossing {true}: "
+                "give a space-weather file that covers the truth (--space-weather-file, or "
+                "`leonid spaceweather --download`)")
+        raise InputDataError(f"object {nid}: cases still above 300 km at the end of the propagation {end}, "
+                             f"before the truth {true}: increase the maximum duration")
 
 
 def score_predictions(pred: pd.DataFrame, n_boot: int = DEFAULT_N_BOOT) -> tuple[pd.DataFrame, dict]:

@@ -48,10 +48,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import scipy.stats
 
+from leonid_core.backtest.scenarios import DEFAULT_N_BOOT  # bootstrap resamples per object
+
 #: The whitepaper's lead time: true remaining lifetime at the start state [days]
 DEFAULT_REMAINING_LIFETIME_DAYS = 365.0
-#: The whitepaper's bootstrap size
-DEFAULT_N_BOOT = 100
 
 
 # --------------------------------------------------------------------------- helpers

@@ -42,6 +42,7 @@ import numpy as np
 
 from leonid_core.constants import DEORBIT_ALTITUDE_KM
 from leonid_core.timeutil import to_mjd
+from leonid_core.backtest.scenarios import DEFAULT_LEAD_DAYS  # start = truth - one year [days]
 
 #: Nominal thermospheric density scale height near 300-400 km [km] (used only when the
 #: fallback's fit is not physical; CIRA/MSIS scale heights there are ~40-70 km)
@@ -52,8 +53,6 @@ SCALE_HEIGHT_RANGE_KM = (10.0, 200.0)
 DEFAULT_FIT_WINDOW_DAYS = 21.0
 #: Default minimum number of element sets in the fallback fit
 DEFAULT_MIN_FIT_POINTS = 3
-#: Whitepaper lead time: the start state is one year before the truth [days]
-DEFAULT_LEAD_DAYS = 365.0
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ from leonid_core.dynamics.orbit_average import (
     rates_nrlmsise00,
     rk4_rest_nrlmsise00,
 )
+from leonid_core.dynamics.mean_elements import MeanElements  # noqa: F401 - part of this module's API
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError, SpaceWeatherSource
 
 STATUS_DEORBITED = "deorbited"
@@ -67,48 +68,6 @@ _SUN_RATE_RAD_S = 2.0 * np.pi / (365.2422 * SECONDS_PER_DAY)
 _COVERAGE_EPS_DAYS = 1.0e-6
 
 _HISTORY_KEYS = ("t_mjd", "a_km", "e", "inc_rad", "raan_rad", "argp_rad", "rho_mean_kg_m3")
-
-
-@dataclass(frozen=True)
-class MeanElements:
-    """Mean orbital elements (arrays broadcastable to the number of cases).
-
-    ``a_km`` semi-major axis [km]; ``e`` eccentricity [-]; ``inc_rad``, ``raan_rad``,
-    ``argp_rad`` inclination, RAAN and argument of perigee [rad].
-    """
-
-    a_km: np.ndarray
-    e: np.ndarray
-    inc_rad: np.ndarray
-    raan_rad: np.ndarray
-    argp_rad: np.ndarray
-
-    @classmethod
-    def from_perigee_apogee(cls, perigee_km, apogee_km, inc_deg, raan_deg=0.0, argp_deg=0.0):
-        """Build from MEAN perigee/apogee altitudes above R_E = 6378.137 km and degrees."""
-        rp = R_EARTH_KM + np.asarray(perigee_km, float)
-        ra = R_EARTH_KM + np.asarray(apogee_km, float)
-        if np.any(ra < rp):
-            raise ValueError(f"apogee {apogee_km} km is below perigee {perigee_km} km")
-        return cls(
-            a_km=0.5 * (rp + ra),
-            e=(ra - rp) / (ra + rp),
-            inc_rad=np.deg2rad(inc_deg),
-            raan_rad=np.deg2rad(raan_deg),
-            argp_rad=np.deg2rad(argp_deg),
-        )
-
-    @property
-    def sma_alt_km(self):
-        return np.asarray(self.a_km) - R_EARTH_KM
-
-    @property
-    def perigee_alt_km(self):
-        return np.asarray(self.a_km) * (1 - np.asarray(self.e)) - R_EARTH_KM
-
-    @property
-    def apogee_alt_km(self):
-        return np.asarray(self.a_km) * (1 + np.asarray(self.e)) - R_EARTH_KM
 
 
 @dataclass

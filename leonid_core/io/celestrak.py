@@ -30,6 +30,7 @@ from leonid_core.elements.tidy import empty_tidy_table
 from leonid_core.elements.tle import parse_tle_text
 from leonid_core.io.atomic import atomic_write_bytes
 from leonid_core.io.http import DownloadError, Opener, http_get
+from leonid_core.errors import LeonidError
 
 __all__ = [
     "CELESTRAK_GP_URL",
@@ -48,7 +49,7 @@ _FORMATS = {"json": "JSON", "csv": "CSV", "tle": "TLE", "3le": "TLE", "2le": "2L
 _EXT = {"json": "json", "csv": "csv", "tle": "tle", "3le": "tle", "2le": "2le"}
 
 
-class CelesTrakError(RuntimeError):
+class CelesTrakError(LeonidError, RuntimeError):
     """CelesTrak refused the query or the transfer failed (message names the URL)."""
 
 

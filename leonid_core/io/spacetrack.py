@@ -48,6 +48,7 @@ from leonid_core.elements.report import IngestReport, ObjectProblem, TLEFormatEr
 from leonid_core.elements.tidy import empty_tidy_table
 from leonid_core.elements.tle import parse_tle_lines
 from leonid_core.io.atomic import atomic_write_bytes
+from leonid_core.errors import LeonidError
 
 __all__ = [
     "ENV_PASSWORD",
@@ -72,7 +73,7 @@ ENV_PASSWORD = "SPACETRACK_PASSWORD"
 SPACETRACK_RATE_LIMITS = {"requests_per_minute": 30, "requests_per_hour": 300}
 
 
-class SpaceTrackCredentialsError(RuntimeError):
+class SpaceTrackCredentialsError(LeonidError, RuntimeError):
     """Credentials are missing or were refused (the message never contains them)."""
 
 

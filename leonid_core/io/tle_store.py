@@ -272,6 +272,11 @@ class HistoryEntry:
     source: str
 
 
+def embedded_sample_dir() -> Path:
+    """The small real sample of decayed objects shipped with the package (index.csv + histories/)."""
+    return Path(__file__).resolve().parents[1] / "data" / "sample_histories"
+
+
 def resolve_histories_dir(
     directory: str | Path, *, strict: bool = False, norad_ids: Iterable[int] | None = None
 ) -> tuple[list[HistoryEntry], pd.DataFrame, IngestReport]:
@@ -376,3 +381,31 @@ def ingest_histories_dir(
     write_store(store_dir, hs.histories)
     write_report(store_dir, hs.report)
     return hs.report
+
+
+def read_watch_list(path: str | Path) -> list[int]:
+    """The NORAD ids of a watch-list CSV (a ``norad_id`` column; other columns are notes).
+    Raises InputDataError naming the file and line of a bad id; repeats are an error too."""
+    import csv
+
+    from leonid_core.errors import InputDataError
+
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)
+            if not reader.fieldnames or "norad_id" not in reader.fieldnames:
+                raise InputDataError(f"{path}: a watch-list needs a norad_id column (found {reader.fieldnames})")
+            ids: list[int] = []
+            for line, row in enumerate(reader, start=2):
+                text = (row.get("norad_id") or "").strip()
+                if not text.isdigit() or int(text) < 1:
+                    raise InputDataError(f"{path}:{line}: norad_id {text!r} is not a NORAD catalogue number")
+                if int(text) in ids:
+                    raise InputDataError(f"{path}:{line}: NORAD id {text} listed twice")
+                ids.append(int(text))
+    except OSError as exc:
+        raise InputDataError(f"{path}: cannot read the watch-list ({exc.strerror or exc})") from None
+    if not ids:
+        raise InputDataError(f"{path}: the watch-list lists no object")
+    return ids

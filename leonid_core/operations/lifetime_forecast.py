@@ -27,12 +27,13 @@ import pandas as pd
 
 from leonid_core.backtest.cb_source import catalog_cb_estimate
 from leonid_core.backtest.dispersion import sample_cases
-from leonid_core.backtest.predict import mean_elements_from_row
+from leonid_core.backtest.setup import mean_elements_from_row
 from leonid_core.drag.estimation import instantaneous_cb
 from leonid_core.drag.filtering import estimate_cb
 from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD, correction_for
 from leonid_core.dynamics.propagator import STATUS_DEORBITED, propagate
 from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso
+from leonid_core.errors import LeonidError
 
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 #: horizons of the deorbit probabilities [years after ``at``]
@@ -40,7 +41,7 @@ HORIZONS_YEARS = (1, 5, 25)
 DAYS_PER_YEAR = 365.25
 
 
-class ForecastNotPossible(ValueError):
+class ForecastNotPossible(LeonidError, ValueError):
     """The object cannot be forecast at that date (reason in the message)."""
 
 

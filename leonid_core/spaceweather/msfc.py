@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from leonid_core.timeutil import datetime64_to_mjd, to_mjd
+from leonid_core.errors import LeonidError
 
 MONTHS = ("jan", "feb", "mar", "apr", "may", "jun", "jul", "aug", "sep", "oct", "nov", "dec")
 
@@ -88,7 +89,7 @@ F107_RANGE_SFU = (30.0, 400.0)
 AP_RANGE = (-10.0, 400.0)
 
 
-class MsfcFormatError(ValueError):
+class MsfcFormatError(LeonidError, ValueError):
     """An MSFC issue file is malformed (the message names the file and line).
 
     ``code``: the quarantine code (``msfc_format``, ``msfc_range``, ``msfc_incomplete``,

@@ -22,9 +22,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from leonid_core.timeutil import mjd_to_iso
+from leonid_core.errors import LeonidError
 
 
-class SpaceWeatherCoverageError(ValueError):
+class SpaceWeatherCoverageError(LeonidError, ValueError):
     """A requested time lies outside the data a space-weather source covers."""
 
 

@@ -1,0 +1,116 @@
+"""The backtest's scenarios, stages and defaults -- defined once.
+
+The CLI (``leonid backtest`` / ``leonid stage``), the flows (their typed parameters) and
+the deployments (``deployments/prefect.yaml`` names no dispersion: the flow defaults
+apply) all read these, so a run started from the Prefect UI and one started from a
+terminal use the same d, the same case counts and the same stage names.
+
+``AUTO_DISPERSION`` is data: the drag dispersion d (a FRACTION: 0.05 = 5 %) that
+``--dispersion auto`` / ``dispersions=[]`` uses per C_B method and scenario; a recalibration
+changes it here and nowhere else.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+#: scenario name -> what it means (space weather; C_B)
+Scenario = Literal["perfect", "historical", "predictive"]
+#: a scenario or ``all`` (= every scenario), as the CLI and the flow parameters accept it
+ScenarioChoice = Literal["perfect", "historical", "predictive", "all"]
+SCENARIOS: tuple[str, ...] = get_args(Scenario)
+SCENARIO_DESCRIPTIONS = {
+    "perfect": "observed space weather, C_B from the final year (start .. truth)",
+    "historical": "observed space weather, C_B from the lookback window before the start",
+    "predictive": "MSFC forecast published by the start (dispersed by k sigma), C_B from the lookback window",
+}
+#: human headings (reports, artifacts)
+SCENARIO_TITLES = {"perfect": "Perfect knowledge", "historical": "Historical conditions",
+                   "predictive": "Fully predictive"}
+
+#: ``--dispersion auto`` / ``dispersions=[]``: the drag dispersion d [a FRACTION] per C_B method
+#: and scenario, chosen by the Cramer-von Mises score of the rank percentiles on the 90 shared
+#: objects (2026-12-15 sweeps, bench/accuracy/table2_oos.py; README "Measured results").
+#: Historical: re-swept for both methods out of sample (seed CvM 0.408 at 35 %, solar-corrected
+#: 0.408 at 25 %). Perfect and predictive: the issue-5 sweep of the seed method (CvM-optimal 5 %
+#: and 25 %), not re-swept for the solar-corrected method or the anchored solar forecast.
+AUTO_DISPERSION: dict[str, dict[str, float]] = {
+    "solar-corrected": {"perfect": 0.05, "historical": 0.25, "predictive": 0.25},
+    "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.25},
+}
+#: where AUTO_DISPERSION comes from (shown in reports next to an auto d)
+AUTO_DISPERSION_SOURCE = "CvM-calibrated on the shared decayed objects (leonid_core.backtest.scenarios)"
+
+
+def auto_dispersion(scenario: str, cb_method: str | None = None) -> float:
+    """The ``auto`` d of a scenario for a C_B method (default: the default method)."""
+    if cb_method is None:
+        from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
+
+        cb_method = DEFAULT_CB_METHOD
+    if cb_method not in AUTO_DISPERSION:
+        raise ValueError(f"unknown C_B method {cb_method!r}; expected one of {', '.join(AUTO_DISPERSION)}")
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; expected one of {SCENARIOS}")
+    return float(AUTO_DISPERSION[cb_method][scenario])
+
+
+#: dispersed Monte Carlo cases per object (case 0, the nominal, comes on top)
+DEFAULT_CASES = 20
+#: the predictive scenario's dispersed cases (the whitepaper uses 100)
+DEFAULT_PREDICTIVE_CASES = 100
+#: bootstrap resamples per object for the score uncertainties
+DEFAULT_N_BOOT = 100
+#: C_B lookback window before the start for historical / predictive [days]
+DEFAULT_LOOKBACK_DAYS = 30.0
+#: backtest start = truth - lead [days]
+DEFAULT_LEAD_DAYS = 365.0
+
+#: dispersed cases of an operational forecast (``leonid forecast``, the forecast flow)
+DEFAULT_FORECAST_CASES = 100
+#: drag dispersion d of an operational forecast [fraction] (the forecast's own default; the
+#: predictive backtest's auto d is calibrated separately in AUTO_DISPERSION)
+DEFAULT_FORECAST_DISPERSION = 0.10
+
+#: the cached stages of a backtest, in order
+Stage = Literal["ingest", "cb", "propagate", "score"]
+STAGES: tuple[str, ...] = get_args(Stage)
+STAGE_TITLES = {"ingest": "TLE ingest", "cb": "C_B set-up", "propagate": "Monte Carlo propagation",
+                "score": "Scoring"}
+
+
+def resolve_scenarios(names) -> list[str]:
+    """``["all"]`` -> every scenario; else the names, checked, in the order given, without
+    repeats. Raises ValueError naming the unknown ones."""
+    if isinstance(names, str):
+        names = [s.strip() for s in names.split(",") if s.strip()]
+    names = list(names)
+    if not names:
+        raise ValueError(f"no scenario given; choose from {', '.join(get_args(ScenarioChoice))}")
+    bad = [s for s in names if s not in get_args(ScenarioChoice)]
+    if bad:
+        raise ValueError(f"unknown scenario(s) {', '.join(map(repr, bad))}; "
+                         f"choose from {', '.join(get_args(ScenarioChoice))}")
+    if "all" in names:
+        return list(SCENARIOS)
+    return list(dict.fromkeys(names))
+
+
+def dispersions_for(scenario: str, dispersions, cb_method: str | None = None) -> tuple[list[float], str]:
+    """The dispersion values of ``scenario`` and how they were chosen.
+
+    ``dispersions`` empty / None -> ``[auto_dispersion(scenario, cb_method)]``, ``"auto"``; one
+    value -> ``"given"``; several -> ``"sweep"`` (the CvM-optimal one is reported).
+    """
+    ds = [float(d) for d in (dispersions or [])]
+    if not ds:
+        return [auto_dispersion(scenario, cb_method)], "auto"
+    return ds, ("given" if len(ds) == 1 else "sweep")
+
+
+def cases_for(scenario: str, cases: int = DEFAULT_CASES,
+              predictive_cases: int | None = DEFAULT_PREDICTIVE_CASES) -> int:
+    """Dispersed cases of ``scenario``: ``predictive_cases`` for predictive (when given), else ``cases``."""
+    if scenario == "predictive" and predictive_cases:
+        return int(predictive_cases)
+    return int(cases)

@@ -1,0 +1,52 @@
+"""The run report's decisions (pure): how d was chosen is said honestly, a multi-scenario run
+has one summary entry per scenario and no single scenario's numbers on top, human headings."""
+
+from __future__ import annotations
+
+from leonid_core.backtest import run_report as rr
+from leonid_core.backtest.scenarios import auto_dispersion, dispersions_for, resolve_scenarios
+
+
+def _s(scenario, d, cvm, crps=10.0):
+    return {"scenario": scenario, "dispersion": d, "cases": 20, "n_objects": 5, "median_crps_days": crps,
+            "median_crps_pct": crps / 3.65, "p90_crps_days": 2 * crps, "median_error_days": -1.23456,
+            "cvm": cvm, "score_key": f"{scenario}{d}"}
+
+
+def test_choice_words_cvm_optimal_only_for_a_sweep():
+    per = {"perfect": rr.scenario_result("perfect", [_s("perfect", 0.08, 0.5)], "auto"),
+           "historical": rr.scenario_result("historical", [_s("historical", d, c) for d, c in
+                                                           [(0.1, 0.9), (0.3, 0.2), (0.5, 0.4)]], "sweep"),
+           "predictive": rr.scenario_result("predictive", [_s("predictive", 0.2, 1.0)], "given")}
+    md = rr.table2_markdown(rr.table2_rows(per))
+    lines = md.splitlines()
+    assert "| d | d chosen by |" in lines[0] and "CvM-optimal)" not in lines[0]
+    assert "| Perfect knowledge | 8 % | auto |" in md and "| Historical conditions | 30 % | CvM-optimal |" in md
+    assert "| Fully predictive | 20 % | given |" in md and "auto d:" in md
+    sweep = rr.sweep_table(per)
+    assert [r["chosen"] != "" for r in sweep] == [True, False, True, False, True]
+    assert sweep[2]["chosen"] == "yes (CvM-optimal)" and sweep[2]["median error [d]"] == -1.2
+
+
+def test_all_scenarios_summary_has_one_entry_each_and_no_single_scenario_on_top():
+    names = resolve_scenarios(["all"])
+    per = {s: rr.scenario_result(s, [_s(s, auto_dispersion(s), 0.3)], dispersions_for(s, [])[1]) for s in names}
+    common = dict(parameters={"scenarios": names}, counts={"stages": {}, "excluded": []}, per_scenario=per,
+                  objects={}, n_ingested=5, n_set_up=5, study=[], space_weather={}, runtime_s=1.0, paths={})
+    s = rr.run_summary(**common)
+    assert list(s["scenarios"]) == ["perfect", "historical", "predictive"]
+    assert [s["scenarios"][n]["chosen"]["dispersion"] for n in names] == [auto_dispersion(n) for n in names]
+    assert "scenario" not in s and "median_crps_days" not in s
+    one = rr.run_summary(**{**common, "per_scenario": {"historical": per["historical"]}})
+    assert one["scenario"] == "historical" and one["dispersion"] == auto_dispersion("historical")
+    assert one["dispersion_choice"] == "auto"
+
+
+def test_headings_and_example_object():
+    assert rr.figure_heading("historical_calibration") == "Historical conditions: calibration"
+    assert rr.figure_heading("example_propagation") == "Example propagation"
+    rows = [{"norad_id": 3, "crps_days": 1.0}, {"norad_id": 1, "crps_days": 5.0}, {"norad_id": 2, "crps_days": 9.0}]
+    assert rr.example_object(rows) == 1
+    assert rr.exclusions([{"item": "4814:historical:0.1", "reason": "r", "stage": "propagate"},
+                          {"item": "4814:perfect:0.1", "reason": "r", "stage": "propagate"}]) == [
+        {"norad_id": 4814, "reason": "r", "stage": "propagate"}]
