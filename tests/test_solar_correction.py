@@ -221,11 +221,11 @@ def test_methods_differ_on_a_real_object(sample_setup):
 
 
 def test_auto_dispersion_is_one_table_per_method_and_scenario():
-    from flows.commands.backtest import parse_dispersions
+    from flows.commands._args import dispersions
     from leonid_core.backtest.dispersion import AUTO_DISPERSION, SCENARIOS, auto_dispersion
     from leonid_core.drag.solar_correction import CB_METHODS
 
-    assert parse_dispersions("auto") is None  # the CLI then asks auto_dispersion per scenario
+    assert dispersions("auto") == []  # the flow then asks auto_dispersion per scenario and C_B method
     assert set(AUTO_DISPERSION) == set(CB_METHODS)
     for m in CB_METHODS:
         for s in SCENARIOS:
