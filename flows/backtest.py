@@ -137,8 +137,7 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
             for d in ds:
                 pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n, lookback_days,
                                             sw_params, catalog_cb=catalog, cb_source=src,
-                                            solar_forecast=solar_forecast,
-                                   cb_method=cb_method if res.get("cb_source", "tle") == "tle" else CATALOG_CB_METHOD)
+                                            solar_forecast=solar_forecast, cb_method=cb_method)
                 sk = stages.score_stage(executor, store, counter, pk, scenario, float(d), n_boot, cb_source=src)
                 runs[name]["entries"].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk,
                                               "cases": n, "cb_source": src})
