@@ -12,10 +12,10 @@ from prefect import flow
 from flows import stages
 from flows.propagate import SolarForecast
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.backtest.scenarios import DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_DISPERSION
+from leonid_core.backtest.scenarios import (DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_CB_METHOD,
+                                            DEFAULT_FORECAST_DISPERSION)
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
-from leonid_core.drag.solar_correction import DEFAULT_CB_METHOD
 from leonid_core.spaceweather.forecast_methods import resolve_method
 from tasks.forecast_tasks import forecast_object_step
 
@@ -28,11 +28,12 @@ def default_at() -> str:
 
 
 def forecast(executor, histories: str | None = None, watch_list: str | None = None, at: str | None = None,
-             cases: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
+             cases: int = DEFAULT_FORECAST_CASES, dispersion: float = DEFAULT_FORECAST_DISPERSION,
+             lookback_days: float | None = None,
              out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
              tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
              space_weather_file: str | None = None, cb_source: str = "tle", discos: str | None = None,
-             refresh: list[str] | None = None, cb_method: str = DEFAULT_CB_METHOD,
+             refresh: list[str] | None = None, cb_method: str = DEFAULT_FORECAST_CB_METHOD,
              solar_forecast: str = "default") -> dict:
     """Latest element sets -> C_B -> observed space weather then the MSFC forecast published by
     ``at`` (default: now, UTC) -> the deorbit distribution per object. Objects that cannot be
@@ -137,7 +138,7 @@ def forecast_from_parameters(executor, histories: str = "", watch_list: str = ""
                              tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
                              space_weather_file: str = "", cb_source: str = "tle", discos: str = "",
                              refresh=(), solar_forecast: str = "default",
-                             cb_method: str = DEFAULT_CB_METHOD) -> dict:
+                             cb_method: str = DEFAULT_FORECAST_CB_METHOD) -> dict:
     """:func:`forecast` from the flow's typed parameters ("" / [] / "all" = the defaults)."""
     return forecast(executor, histories or None, watch_list or None, at or None, cases, dispersion,
                     None if lookback_days == "all" else float(lookback_days), out or None, artefacts or None,
@@ -154,7 +155,7 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
                   refresh: list[Literal["ingest", "cb", "propagate", "score", "forecast"]] = [],  # noqa: B006
                   solar_forecast: SolarForecast = "default",
-                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD) -> dict:
+                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_FORECAST_CB_METHOD) -> dict:
     """Deorbit-date distributions of objects flying at a date: latest element sets -> C_B ->
     observed space weather, then the MSFC forecast published by the date -> Monte Carlo.
 
@@ -164,7 +165,7 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
         watch_list: CSV with a norad_id column (e.g. catalogs/watch_list.csv): the objects to forecast.
         at: Forecast date, UTC ISO 8601 (2024-01-01 or 2024-01-01T12:00:00). Empty: now.
         cases: Dispersed Monte Carlo cases per object.
-        dispersion: Drag dispersion d as a FRACTION (0.10 = 10 %).
+        dispersion: Drag dispersion d as a FRACTION (0.25 = 25 %; default: the predictive scenario's auto d).
         lookback_days: C_B window ending at the latest element set [days, > 0], or "all" (every element set).
         out: Output directory for forecast.json, forecast.md and the deorbit-date figure. Empty: no files.
         artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
@@ -179,8 +180,9 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
         refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
         solar_forecast: The solar-cycle forecast beyond the observations: msfc (NASA MSFC as
             published), anchored (MSFC anchored to the observed level), default (= anchored).
-        cb_method: solar-corrected (C_B estimated and propagated against NRLMSISE-00 times the
-            solar-activity density correction; the default) or seed (NRLMSISE-00 alone), as the backtest.
+        cb_method: seed (NRLMSISE-00 alone; the forecast's default: its p05..p95 band is calibrated,
+            see DEFAULT_FORECAST_CB_METHOD) or solar-corrected (NRLMSISE-00 times the solar-activity
+            density correction, the backtest's default).
     """
     return forecast_from_parameters(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days,
                                     out, artefacts, norad_ids, tle_warn_days, space_weather_warn_days,

@@ -239,11 +239,11 @@ def test_design_takes_the_c_b_of_a_reference_object(capsys):
     from leonid_core.io.tle_store import embedded_sample_dir
 
     raw = pd.read_parquet(DISCOS).set_index("satno")
-    assert main([*DESIGN, "--cb-source", "discos", "--discos", str(DISCOS), "--norad-id", "4814"]) == 0
+    assert main([*DESIGN, "--cb-source", "discos", "--discos", str(DISCOS), "--norad-ids", "4814"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["cb_m2_per_kg"] == pytest.approx(2.2 * raw.loc[4814, "xSectAvg"] / raw.loc[4814, "mass"], rel=1e-12)
     assert d["cb_source"].startswith("DISCOS 2.2 x xSectAvg / mass of NORAD 4814")
-    assert main([*DESIGN, "--cb-source", "tle", "--histories", str(embedded_sample_dir()), "--norad-id", "4814"]) == 0
+    assert main([*DESIGN, "--cb-source", "tle", "--histories", str(embedded_sample_dir()), "--norad-ids", "4814"]) == 0
     t = json.loads(capsys.readouterr().out)
     assert t["cb_source"].startswith("TLE estimate of NORAD 4814") and 0.005 < t["cb_m2_per_kg"] < 0.05
     assert t["cb_m2_per_kg"] != d["cb_m2_per_kg"]
@@ -256,12 +256,12 @@ def test_design_reference_object_errors_are_clear(capsys):
     from flows.cli import main
 
     assert main([*DESIGN, "--cb-source", "discos", "--discos", str(DISCOS)]) == 1
-    assert "--cb-source discos needs --norad-id" in capsys.readouterr().err
-    assert main([*DESIGN, "--cb-source", "discos", "--discos", str(DISCOS), "--norad-id", "99999"]) == 1
+    assert "--cb-source discos needs --norad-ids" in capsys.readouterr().err
+    assert main([*DESIGN, "--cb-source", "discos", "--discos", str(DISCOS), "--norad-ids", "99999"]) == 1
     assert "NORAD 99999: no DISCOS C_B (not in DISCOS" in capsys.readouterr().err
-    assert main([*DESIGN, "--cb-source", "tle", "--norad-id", "4814"]) == 1
+    assert main([*DESIGN, "--cb-source", "tle", "--norad-ids", "4814"]) == 1
     assert "--cb-source tle needs --histories DIR" in capsys.readouterr().err
-    assert main([*DESIGN, "--cb", "0.01", "--cb-source", "discos", "--discos", str(DISCOS), "--norad-id", "4814"]) == 1
+    assert main([*DESIGN, "--cb", "0.01", "--cb-source", "discos", "--discos", str(DISCOS), "--norad-ids", "4814"]) == 1
     assert "not both" in capsys.readouterr().err
-    assert main([*DESIGN, "--cb", "0.01", "--norad-id", "4814"]) == 1
+    assert main([*DESIGN, "--cb", "0.01", "--norad-ids", "4814"]) == 1
     assert "name the reference object of --cb-source" in capsys.readouterr().err

@@ -14,10 +14,10 @@ def register(sub) -> None:
     from flows.commands import _args as A
 
     p.add_argument("--cb-source", choices=("tle", "discos"), default=None,
-                   help="take the C_B of an existing reference object --norad-id instead of --cb / --area-m2: "
+                   help="take the C_B of an existing reference object --norad-ids instead of --cb / --area-m2: "
                         "tle = filtered from its element sets in --histories, discos = 2.2 xSectAvg / mass "
                         "from the DISCOS table --discos")
-    p.add_argument("--norad-id", type=int, default=None, help="the reference object of --cb-source")
+    A.add_norad_ids(p, "the reference object of --cb-source, one NORAD id")
     p.add_argument("--histories", type=A.histories_dir, default=None, metavar="DIR", help="histories directory with the reference "
                    "object (--cb-source tle)")
     p.add_argument("--discos", type=A.existing_file, default=None, metavar="FILE", help="DISCOS object table (--cb-source discos; "
@@ -66,13 +66,13 @@ def cb_from_args(args) -> tuple[float, str]:
 
 
 def reference_cb(args) -> tuple[float, str]:
-    """(C_B [m^2/kg], how) of the reference object ``--norad-id`` for ``--cb-source``: ``discos``
+    """(C_B [m^2/kg], how) of the reference object ``--norad-ids`` for ``--cb-source``: ``discos``
     its DISCOS 2.2 xSectAvg / mass; ``tle`` filtered from all its element sets in ``--histories``
     that the observed space weather covers (the forecast's estimator)."""
     if args.cb is not None or args.area_m2 is not None:
         raise ValueError("give --cb-source (a reference object's C_B) or --cb / --area-m2, not both")
     if args.norad_id is None:
-        raise ValueError(f"--cb-source {args.cb_source} needs --norad-id (the reference object)")
+        raise ValueError(f"--cb-source {args.cb_source} needs --norad-ids (the reference object)")
     nid = int(args.norad_id)
     if args.cb_source == "discos":
         from leonid_core.catalog.discos import load_discos_cb
@@ -92,7 +92,7 @@ def reference_cb(args) -> tuple[float, str]:
     from leonid_core.timeutil import mjd_to_iso
 
     if not args.histories:
-        raise ValueError("--cb-source tle needs --histories DIR (with the reference object --norad-id)")
+        raise ValueError("--cb-source tle needs --histories DIR (with the reference object --norad-ids)")
     hs = load_histories_dir(args.histories, norad_ids=[nid])
     if nid not in hs.histories:
         raise ValueError(f"reference object {nid}: no element sets in {args.histories} "
@@ -133,9 +133,14 @@ def run(args) -> int:
     from leonid_core.timeutil import mjd_to_iso, to_mjd
     from tasks.progress import announce, progress_enabled, stage_progress
 
+    from leonid_core.errors import UsageError
+
     progress_enabled(not args.quiet and not args.json)
+    if args.norad_ids and len(args.norad_ids) > 1:
+        raise UsageError(f"--norad-ids: give one reference object, got {len(args.norad_ids)}")
+    args.norad_id = args.norad_ids[0] if args.norad_ids else None
     if args.cb_source is None and (args.norad_id is not None or args.discos or args.histories):
-        raise ValueError("--norad-id / --discos / --histories name the reference object of --cb-source tle|discos")
+        raise ValueError("--norad-ids / --discos / --histories name the reference object of --cb-source tle|discos")
     cb, cb_source = reference_cb(args) if args.cb_source else cb_from_args(args)
     el = MeanElements.from_perigee_apogee(args.perigee_km, args.apogee_km, args.inc_deg)
     propulsion = propulsion_from_args(args)

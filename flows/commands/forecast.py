@@ -10,8 +10,9 @@ MAX_LISTED = 10
 def register(sub) -> None:
     from flows.commands import _args as A
     from flows.runtime import add_runtime_arguments
-    from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
-    from leonid_core.backtest.scenarios import DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_DISPERSION
+    from leonid_core.backtest.scenarios import (DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_CB_METHOD,
+                                                DEFAULT_FORECAST_DISPERSION)
+    from leonid_core.drag.solar_correction import CB_METHODS
 
     p = sub.add_parser("forecast", help="deorbit-date distribution of objects flying at a date",
                        description="Latest element sets -> C_B -> observed space weather, then the MSFC forecast "
@@ -36,9 +37,9 @@ def register(sub) -> None:
                         "from the DISCOS table of --discos")
     p.add_argument("--discos", type=A.existing_file, default=None, metavar="FILE",
                    help="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
-    p.add_argument("--cb-method", default=DEFAULT_CB_METHOD, choices=CB_METHODS,
-                   help=f"C_B estimation and propagation density (default {DEFAULT_CB_METHOD}; seed = NRLMSISE-00 "
-                   "alone), as leonid backtest")
+    p.add_argument("--cb-method", default=DEFAULT_FORECAST_CB_METHOD, choices=CB_METHODS,
+                   help=f"C_B estimation and propagation density (default {DEFAULT_FORECAST_CB_METHOD} = NRLMSISE-00 "
+                   "alone, whose p05..p95 band measured calibrated; solar-corrected = the backtest's default)")
     p.add_argument("--tle-warn-days", type=A.nonnegative_float, default=3.0,
                    help="warn when the latest element set is older than this at the date [days] (default 3)")
     p.add_argument("--space-weather-warn-days", type=A.nonnegative_float, default=7.0,

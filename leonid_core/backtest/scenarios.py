@@ -68,9 +68,18 @@ DEFAULT_LEAD_DAYS = 365.0
 
 #: dispersed cases of an operational forecast (``leonid forecast``, the forecast flow)
 DEFAULT_FORECAST_CASES = 100
-#: drag dispersion d of an operational forecast [fraction] (the forecast's own default; the
-#: predictive backtest's auto d is calibrated separately in AUTO_DISPERSION)
-DEFAULT_FORECAST_DISPERSION = 0.10
+#: drag dispersion d of an operational forecast [fraction]: the predictive scenario's auto d (the
+#: CvM-calibrated value, the same for both C_B methods). Measured on the shared set at 2024-01-01
+#: (bench/forecast_target.py, 50 cases, msfc + seed): d 0.10 -> 82.1 % of true crossings inside
+#: p05..p95, d 0.25 -> 87.4 % (README "Operational forecast at 2024-01-01").
+DEFAULT_FORECAST_DISPERSION = 0.25
+#: C_B method of an operational forecast: ``seed`` (plain NRLMSISE-00). Measured at 2024-01-01 on
+#: the shared set (d 0.25, anchored solar forecast, 50 cases): seed 81.1 % of true crossings inside
+#: p05..p95, median |p50 - truth| 26.6 % of the remaining life; solar-corrected 63.2 % and 25.6 %:
+#: its F10.7 exponent cancels part of the density's response to the dispersed solar flux, so the
+#: forecast's band is too narrow for an operational forecast (the backtest default stays
+#: solar-corrected, where it is calibrated out of sample at the 1-year start).
+DEFAULT_FORECAST_CB_METHOD = "seed"
 
 #: the cached stages of a backtest, in order
 Stage = Literal["ingest", "cb", "propagate", "score"]

@@ -155,7 +155,7 @@ def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: flo
 
 
 def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, *, archive=None,
-                    n_dispersed: int = 100, dispersion: float = 0.10, lookback_days: float | None = None,
+                    n_dispersed: int = 100, dispersion: float = 0.25, lookback_days: float | None = None,
                     max_days: float = 26 * DAYS_PER_YEAR, ages: AgeThresholds = AgeThresholds(),
                     source_file: str | None = None, catalog_cb_m2_per_kg: float | None = None,
                     cb_source: str = "tle", cb_method: str = DEFAULT_CB_METHOD,
