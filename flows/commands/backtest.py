@@ -140,11 +140,13 @@ def print_table(summary: dict) -> None:
           f"{'median err':>10} {'CvM':>6} {'compute':>8}")
     for r in summary["table2"]:
         crps = f"{r['median_crps_days']:.1f} d ({r['median_crps_pct']:.1f}%)"
+        compute_s = r.get("propagation_compute_s")  # absent for the comparison rows (same runs)
+        compute = f"{compute_s:.0f}s" if compute_s is not None and compute_s == compute_s else "-"
         if r.get("label"):
             print(f"  {r['label']}:")
         print(f"{r['scenario']:<12} {100 * r['dispersion']:>4.0f}% {r.get('dispersion_choice', ''):>7} "
               f"{r['n_objects']:>7} {crps:>18} {r['p90_crps_days']:>7.1f} d {r['median_error_days']:>+8.1f} d "
-              f"{r['cvm']:>6.3f} {r.get('propagation_compute_s', float('nan')):>7.0f}s")
+              f"{r['cvm']:>6.3f} {compute:>8}")
     st = summary.get("stages", {})
     print("artefacts: " + ", ".join(f"{k} {v['computed']} computed / {v['reused']} reused"
                                     + (f" / {v['recomputed_damaged']} recomputed (damaged)"
