@@ -19,7 +19,7 @@ from typing import Literal
 from prefect import flow
 
 from flows import stages
-from flows.propagate import SolarForecast
+from flows.parameters import SolarForecast, described
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest import run_report as rr
 from leonid_core.backtest import scenarios as S
@@ -240,6 +240,33 @@ def _report_markdown(out: Path, summary: dict) -> str:
 
 
 @flow(name="leonid-backtest", task_runner=default_task_runner())
+@described(
+    histories="Histories directory on the machine running the flow: index.csv (norad_id, decay_date, format, "
+              "...) plus histories/<norad_id>.tle|.csv|.json. Empty: the embedded real sample of six decayed "
+              "objects.",
+    out="Output directory (created): predictions.parquet, scores.parquet, summary.json, table2.md, figures. "
+        "Empty: <artefact store>/runs/backtest-<UTC time>/ (named in the logs and the backtest-outputs "
+        "artifact).",
+    scenarios="perfect (observed space weather, C_B from the final year), historical (observed space weather, "
+              "C_B from the lookback window), predictive (MSFC forecast, C_B from the lookback window), or all.",
+    dispersions="Drag dispersion d as FRACTIONS (0.25 = 25 %). Empty: auto, the d calibrated per C_B method "
+                "and scenario (leonid_core.backtest.scenarios.AUTO_DISPERSION; solar-corrected: perfect 5 %, "
+                "historical 25 %, predictive 25 %), as the CLI's --dispersion auto. One value: that d for "
+                "every scenario. Several: a sweep; each scenario is reported at its CvM-optimal d.",
+    cases="Dispersed Monte Carlo cases per object (the nominal case comes on top), 20 by default.",
+    predictive_cases="Dispersed cases for the predictive scenario (100, as the whitepaper).",
+    norad_ids="Only these NORAD ids (each must be in index.csv). Empty: every indexed object.",
+    figures="Draw the figures (score histograms, calibration, sweep, example propagation).",
+    lookback_study="C_B lookback windows [days], e.g. [7, 30, 365]: the historical scenario with each window "
+                   "over the dispersion sweep (whitepaper Figure 11). Needs two or more dispersions.",
+    cb_source="tle (C_B estimated from the element sets) or discos (2.2 xSectAvg / mass from the DISCOS table "
+              "of discos, the same for every scenario; objects without mass/area excluded).",
+    discos="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2]) on the machine running the "
+           "flow; needed for cb_source discos and compare_cb_sources.",
+    compare_cb_sources="Run both C_B sources over the same set-ups and write the comparison report "
+                       "(cb_comparison.json/.parquet, <scenario>_cb_comparison.png, Table 2 rows).",
+    cb_method="solar-corrected (C_B estimated and propagated against NRLMSISE-00 times the solar-activity "
+              "density correction; the default) or seed (the whitepaper's method).")
 def backtest_flow(histories: str = "", out: str = "", scenarios: list[ScenarioChoice] = ["all"],  # noqa: B006
                   dispersions: list[float] = [], cases: int = S.DEFAULT_CASES,  # noqa: B006
                   predictive_cases: int = S.DEFAULT_PREDICTIVE_CASES,
@@ -250,48 +277,7 @@ def backtest_flow(histories: str = "", out: str = "", scenarios: list[ScenarioCh
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
                   compare_cb_sources: bool = False, solar_forecast: SolarForecast = "default",
                   cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD) -> dict:
-    """Backtest lifetime predictions against decayed objects (the whitepaper's validation).
-
-    Args:
-        histories: Histories directory on the machine running the flow: index.csv (norad_id,
-            decay_date, format, ...) plus histories/<norad_id>.tle|.csv|.json. Empty: the embedded
-            real sample of six decayed objects.
-        out: Output directory (created): predictions.parquet, scores.parquet, summary.json, table2.md,
-            figures. Empty: <artefact store>/runs/backtest-<UTC time>/ (named in the logs and the
-            backtest-outputs artifact).
-        scenarios: perfect (observed space weather, C_B from the final year), historical (observed
-            space weather, C_B from the lookback window), predictive (MSFC forecast, C_B from the
-            lookback window), or all.
-        dispersions: Drag dispersion d as FRACTIONS (0.25 = 25 %). Empty: auto, the d calibrated per
-            C_B method and scenario (leonid_core.backtest.scenarios.AUTO_DISPERSION; solar-corrected:
-            perfect 5 %, historical 25 %, predictive 25 %), as the CLI's --dispersion auto.
-            One value: that d for every scenario. Several: a sweep; each scenario is reported at its
-            CvM-optimal d.
-        cases: Dispersed Monte Carlo cases per object (the nominal case comes on top), 20 by default.
-        predictive_cases: Dispersed cases for the predictive scenario (100, as the whitepaper).
-        lookback_days: C_B lookback window before the start for historical/predictive [days], > 0.
-        lead_days: Start = truth - lead [days] (365: one year before the 300 km crossing).
-        n_boot: Bootstrap resamples per object for the score uncertainties.
-        norad_ids: Only these NORAD ids (each must be in index.csv). Empty: every indexed object.
-        artefacts: Artefact store directory. Empty: $LEONID_ARTEFACTS, else the per-user cache folder.
-        space_weather_file: Observed space-weather file (CelesTrak SW-All or CSSI). Empty: the newest
-            of the cached download and the packaged files.
-        figures: Draw the figures (score histograms, calibration, sweep, example propagation).
-        lookback_study: C_B lookback windows [days], e.g. [7, 30, 365]: the historical scenario with
-            each window over the dispersion sweep (whitepaper Figure 11). Needs two or more dispersions.
-        refresh: Stages to recompute even where a cached artefact exists (ingest, cb, propagate, score);
-            their tasks run with Prefect's refresh_cache.
-        cb_source: tle (C_B estimated from the element sets) or discos (2.2 xSectAvg / mass from the
-            DISCOS table of discos, the same for every scenario; objects without mass/area excluded).
-        discos: DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2]) on the machine
-            running the flow; needed for cb_source discos and compare_cb_sources.
-        compare_cb_sources: Run both C_B sources over the same set-ups and write the comparison
-            report (cb_comparison.json/.parquet, <scenario>_cb_comparison.png, Table 2 rows).
-        solar_forecast: The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as
-            published), anchored (MSFC anchored to the observed level), default (= anchored).
-        cb_method: solar-corrected (C_B estimated and propagated against NRLMSISE-00 times the
-            solar-activity density correction; the default) or seed (the whitepaper's method).
-    """
+    """Backtest lifetime predictions against decayed objects (the whitepaper's validation)."""
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,
                     lookback_days, lead_days, n_boot, norad_ids, artefacts, space_weather_file, figures,
                     lookback_study, refresh, cb_source, discos, compare_cb_sources, solar_forecast,

@@ -5,6 +5,7 @@ from __future__ import annotations
 from prefect import flow
 
 from flows import stages
+from flows.parameters import described
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest.scenarios import DEFAULT_LEAD_DAYS, Stage
 from leonid_core.store.steps import RunCounter
@@ -23,18 +24,9 @@ def cb(executor, histories: str = "", artefacts: str = "", lead_days: float = DE
 
 
 @flow(name="leonid-cb", task_runner=default_task_runner())
+@described()
 def cb_flow(histories: str = "", artefacts: str = "", lead_days: float = DEFAULT_LEAD_DAYS,
             norad_ids: list[int] = [], space_weather_file: str = "",  # noqa: B006
             refresh: list[Stage] = []) -> dict:  # noqa: B006
-    """Backtest set-up per object: truth, start state and instantaneous C_B traces (cached).
-
-    Args:
-        histories: Histories directory (index.csv + histories/). Empty: the embedded real sample.
-        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
-            per-user cache folder.
-        lead_days: Start = truth - lead [days] (365: one year before the 300 km crossing).
-        norad_ids: Only these NORAD ids. Empty: every indexed object.
-        space_weather_file: Observed space-weather file. Empty: the newest cached or packaged file.
-        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
-    """
+    """Backtest set-up per object: truth, start state and instantaneous C_B traces (cached)."""
     return cb(PrefectExecutor(), histories, artefacts, lead_days, norad_ids, space_weather_file, refresh)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from prefect import flow
 
 from flows import stages
+from flows.parameters import described
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest.scenarios import Stage
 from leonid_core.store.steps import RunCounter
@@ -49,18 +50,12 @@ def ingest(executor, histories: str = "", watch_list: str = "", artefacts: str =
 
 
 @flow(name="leonid-ingest", task_runner=default_task_runner())
+@described(
+    histories="Histories directory (index.csv + histories/<norad_id>.tle|.csv|.json). Empty: the watch-list "
+              "objects' latest element sets, merged into the cached watch-list histories directory.",
+    watch_list="CSV with a norad_id column (e.g. catalogs/watch_list.csv): these objects only.",
+    norad_ids="Only these NORAD ids (added to the watch-list's). Empty: every indexed object.")
 def ingest_flow(histories: str = "", watch_list: str = "", artefacts: str = "",
                 norad_ids: list[int] = [], refresh: list[Stage] = []) -> dict:  # noqa: B006
-    """TLE ingest: one checked, deduplicated Parquet table per object, cached.
-
-    Args:
-        histories: Histories directory (index.csv + histories/<norad_id>.tle|.csv|.json). Empty: the
-            watch-list objects' latest element sets, merged into the cached watch-list histories
-            directory.
-        watch_list: CSV with a norad_id column (e.g. catalogs/watch_list.csv): these objects only.
-        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
-            per-user cache folder.
-        norad_ids: Only these NORAD ids (added to the watch-list's). Empty: every indexed object.
-        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
-    """
+    """TLE ingest: one checked, deduplicated Parquet table per object, cached."""
     return ingest(PrefectExecutor(), histories, watch_list, artefacts, norad_ids, refresh)

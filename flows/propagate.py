@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from prefect import flow
 
 from flows import stages
+from flows.parameters import SolarForecast, described
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest import scenarios as S
 from leonid_core.backtest.scenarios import Scenario, Stage
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
-
-#: the solar-cycle forecast methods of the predictive scenario (leonid_core.spaceweather.forecast_methods)
-SolarForecast = Literal["default", "msfc", "anchored"]
 
 
 def propagated(executor, store, counter, histories: str, scenario: str, dispersion: float, cases: int,
@@ -42,28 +38,12 @@ def propagate(executor, histories: str = "", scenario: str = "historical",
 
 
 @flow(name="leonid-propagate", task_runner=default_task_runner())
+@described()
 def propagate_flow(histories: str = "", scenario: Scenario = "historical",
                    dispersion: float = S.auto_dispersion("historical"), cases: int = S.DEFAULT_CASES,
                    lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
                    artefacts: str = "", norad_ids: list[int] = [], space_weather_file: str = "",  # noqa: B006
                    refresh: list[Stage] = [], solar_forecast: SolarForecast = "default") -> dict:  # noqa: B006
-    """Monte Carlo propagation of every object for one scenario and dispersion (cached).
-
-    Args:
-        histories: Histories directory (index.csv + histories/). Empty: the embedded real sample.
-        scenario: perfect, historical or predictive.
-        dispersion: Drag dispersion d as a FRACTION (0.25 = 25 %); the default is the historical
-            scenario's auto d.
-        cases: Dispersed Monte Carlo cases per object (the nominal case comes on top).
-        lookback_days: C_B lookback window before the start for historical/predictive [days], > 0.
-        lead_days: Start = truth - lead [days].
-        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
-            per-user cache folder.
-        norad_ids: Only these NORAD ids. Empty: every indexed object.
-        space_weather_file: Observed space-weather file. Empty: the newest cached or packaged file.
-        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
-        solar_forecast: The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as
-            published), anchored (MSFC anchored to the observed level), default (= anchored).
-    """
+    """Monte Carlo propagation of every object for one scenario and dispersion (cached)."""
     return propagate(PrefectExecutor(), histories, scenario, dispersion, cases, lookback_days, lead_days,
                      artefacts, norad_ids, space_weather_file, refresh, solar_forecast)

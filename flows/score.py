@@ -5,7 +5,8 @@ from __future__ import annotations
 from prefect import flow
 
 from flows import stages
-from flows.propagate import SolarForecast, propagated
+from flows.parameters import SolarForecast, described
+from flows.propagate import propagated
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest import scenarios as S
 from leonid_core.backtest.scenarios import Scenario, Stage
@@ -30,30 +31,13 @@ def score(executor, histories: str = "", scenario: str = "historical",
 
 
 @flow(name="leonid-score", task_runner=default_task_runner())
+@described()
 def score_flow(histories: str = "", scenario: Scenario = "historical",
                dispersion: float = S.auto_dispersion("historical"), cases: int = S.DEFAULT_CASES,
                lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
                n_boot: int = S.DEFAULT_N_BOOT, artefacts: str = "", norad_ids: list[int] = [],  # noqa: B006
                space_weather_file: str = "", refresh: list[Stage] = [],  # noqa: B006
                solar_forecast: SolarForecast = "default") -> dict:
-    """Scores (CRPS, median error, rank percentile, CvM) of one scenario and dispersion (cached).
-
-    Args:
-        histories: Histories directory (index.csv + histories/). Empty: the embedded real sample.
-        scenario: perfect, historical or predictive.
-        dispersion: Drag dispersion d as a FRACTION (0.25 = 25 %); the default is the historical
-            scenario's auto d.
-        cases: Dispersed Monte Carlo cases per object (the nominal case comes on top).
-        lookback_days: C_B lookback window before the start for historical/predictive [days], > 0.
-        lead_days: Start = truth - lead [days].
-        n_boot: Bootstrap resamples per object for the score uncertainties.
-        artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the
-            per-user cache folder.
-        norad_ids: Only these NORAD ids. Empty: every indexed object.
-        space_weather_file: Observed space-weather file. Empty: the newest cached or packaged file.
-        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
-        solar_forecast: The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as
-            published), anchored (MSFC anchored to the observed level), default (= anchored).
-    """
+    """Scores (CRPS, median error, rank percentile, CvM) of one scenario and dispersion (cached)."""
     return score(PrefectExecutor(), histories, scenario, dispersion, cases, lookback_days, lead_days, n_boot,
                  artefacts, norad_ids, space_weather_file, refresh, solar_forecast)

@@ -340,3 +340,46 @@ def test_every_flow_parameter_is_described_and_typed():
             types = [v.get("type")] + [a.get("type") for a in v.get("anyOf", [])]
             assert any(t not in (None, "null") for t in types) or v.get("allOf") or v.get("$ref") or \
                 v.get("items"), f"{dep['name']}: parameter {p} has no type: {v}"
+
+
+def test_shared_parameter_descriptions_reach_every_flow_that_takes_them():
+    """The stage flows and the backtest flow describe their common parameters once
+    (flows.parameters): each flow's schema carries the shared text unless the flow words it
+    itself, and a parameter without any description fails at import, naming flow and parameter."""
+    from prefect.utilities.callables import parameter_schema
+
+    from flows.backtest import backtest_flow
+    from flows.cb import cb_flow
+    from flows.parameters import PARAMETER_DOCS, described
+    from flows.propagate import propagate_flow
+    from flows.score import score_flow
+
+    def norm(text):
+        return " ".join(text.split())
+
+    for fl in (cb_flow, propagate_flow, score_flow):
+        props = parameter_schema(fl).model_dump()["properties"]
+        for name, v in props.items():
+            assert norm(v["description"]) == norm(PARAMETER_DOCS[name]), (fl.name, name)
+        assert "Args:" in fl.description and fl.description.count("Args:") == 1
+    props = parameter_schema(backtest_flow).model_dump()["properties"]
+    assert norm(props["n_boot"]["description"]) == norm(PARAMETER_DOCS["n_boot"])
+    assert "each must be in index.csv" in props["norad_ids"]["description"]
+
+    def f(histories: str = "", nothing_known: int = 0):
+        """A flow."""
+
+    with pytest.raises(TypeError, match="f: parameter 'nothing_known' has no description"):
+        described()(f)
+    with pytest.raises(TypeError, match="does not have: typo"):
+        described(typo="x")(f)
+
+    def g(histories: str = ""):
+        """A flow.
+
+        Args:
+            histories: written twice
+        """
+
+    with pytest.raises(TypeError, match="Args: section already"):
+        described()(g)
