@@ -177,8 +177,9 @@ def sample_setup():
 def test_no_information_after_the_start_is_used(sample_setup):
     """Every element set after the start replaced by garbage (SMA and plane perturbed): the
     historical and predictive predictions of both C_B methods are identical. The space weather
-    after the start is mutated too for the predictive scenario (beyond the 40 days the
-    NRLMSISE-00 81-day centred F10.7 of the window's last pairs reaches)."""
+    after the start is mutated too for the predictive scenario (here beyond the 40 days the
+    NRLMSISE-00 81-day centred F10.7 reaches; all of it from the start on:
+    tests/test_known_at_start.py)."""
     from test_cb_estimation import edit_line2
 
     from leonid_core.backtest.predict import ObjectExcluded, predict_object

@@ -5,8 +5,11 @@ Scenarios (the whitepaper's three validation steps)
 ---------------------------------------------------
 ``perfect``     C_B from the final year (start .. truth), known (observed) space weather.
 ``historical``  C_B from the ``lookback_days`` (default 30) before the start, known space weather.
-``predictive``  C_B as ``historical``; space weather from the MSFC issue published by the
-                start date, dispersed per case by ``k ~ N(0, 1)`` multiples of its sigma.
+``predictive``  C_B from the same window, its densities driven by the space weather as known
+                at the start (observed to the start, the scenario's forecast after it:
+                :mod:`leonid_core.spaceweather.known_at_start`); space weather from the
+                solar-cycle forecast made at the start, dispersed per case by ``k ~ N(0, 1)``
+                multiples of its sigma.
 
 C_B methods (``cb_method``): ``solar-corrected`` (default) estimates C_B and propagates
 against NRLMSISE-00 times the solar-activity density correction of
@@ -44,18 +47,41 @@ PREDICTION_COLUMNS = [
 
 
 def cb_for_scenario(setup: ObjectSetup, scenario: str, lookback_days: float = DEFAULT_LOOKBACK_DAYS,
-                    correction: SolarDensityCorrection | None = None, space_weather=None) -> CbEstimate:
+                    correction: SolarDensityCorrection | None = None, space_weather=None, *,
+                    known_at_start=None) -> CbEstimate:
     """The C_B estimate a scenario uses (raises ObjectExcluded if it does not converge).
 
     ``correction``: estimate against the corrected density (its pair factors from the
-    observed ``space_weather`` the pairs were computed with); None = the seed method."""
+    observed ``space_weather`` the pairs were computed with); None = the seed method.
+
+    Space weather of the C_B window: ``perfect`` and ``historical`` are defined with the
+    observed space weather over the prediction, so their pairs keep the drivers of the set-up
+    (NRLMSISE-00's centred 81-day F10.7, which reaches up to 40 days past each pair).
+    ``predictive`` must not see anything observed after the start: ``known_at_start`` (required
+    there; :func:`leonid_core.spaceweather.known_at_start.known_at_start_source`, observed to the
+    start and the scenario's forecast after it) recomputes every pair ending within
+    :data:`~leonid_core.spaceweather.known_at_start.CENTRED_REACH_DAYS` of the start and supplies
+    the correction's factors."""
+    if scenario == "predictive":
+        if known_at_start is None:
+            raise ValueError("the predictive scenario's C_B needs the space weather as known at the start "
+                             "(known_at_start): the observed record reaches past the start")
+        from leonid_core.drag.estimation import recompute_pairs
+        from leonid_core.spaceweather.known_at_start import CENTRED_REACH_DAYS
+
+        space_weather = known_at_start
+        base = recompute_pairs(setup.inst_to_start, known_at_start,
+                               np.floor(setup.start_mjd) - CENTRED_REACH_DAYS - 1.0)
+    else:
+        base = setup.inst_to_start
+
     def inst(i):
         return i if correction is None else corrected_pairs(i, correction, space_weather)
 
     if scenario == "perfect":
         est = estimate_cb(inst(setup.inst_to_truth), at_mjd=setup.truth_mjd, lookback_days=setup.remaining_days)
     elif scenario in ("historical", "predictive"):
-        est = estimate_cb(inst(setup.inst_to_start), at_mjd=setup.start_mjd, lookback_days=lookback_days)
+        est = estimate_cb(inst(base), at_mjd=setup.start_mjd, lookback_days=lookback_days)
     else:
         raise ValueError(f"unknown scenario {scenario!r}; expected one of {SCENARIOS}")
     if not est.converged:
@@ -173,14 +199,23 @@ def predict_object(
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     correction = correction_for(cb_method, coefficients)
-    if cb is None:
-        cb = cb_for_scenario(setup, scenario, lookback_days, correction,
-                             None if correction is None else HistoricalSpaceWeather(history))
     cases = sample_cases(setup.norad_id, scenario, n_dispersed, dispersion)  # case 0 nominal
     try:
         sw = scenario_space_weather(scenario, history, setup.start_mjd, cases.flux_k, archive, solar_forecast)
     except ValueError as exc:
         raise ObjectExcluded(setup.norad_id, str(exc)) from None
+    if cb is None:
+        known = None
+        if scenario == "predictive":  # C_B window drivers as known at the start: observed, then sw's nominal
+            from leonid_core.spaceweather.known_at_start import known_at_start_source
+
+            known = known_at_start_source(history, sw, setup.start_mjd)
+        try:
+            cb = cb_for_scenario(setup, scenario, lookback_days, correction,
+                                 None if correction is None else HistoricalSpaceWeather(history),
+                                 known_at_start=known)
+        except SpaceWeatherCoverageError as exc:
+            raise ObjectExcluded(setup.norad_id, f"space weather: {exc}") from None
     try:
         df, res = run_cases(setup, cb, sw, cases, scenario=scenario, max_duration_days=max_duration_days,
                             record_history=record_history, correction=correction)

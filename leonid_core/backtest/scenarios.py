@@ -22,7 +22,8 @@ SCENARIOS: tuple[str, ...] = get_args(Scenario)
 SCENARIO_DESCRIPTIONS = {
     "perfect": "observed space weather, C_B from the final year (start .. truth)",
     "historical": "observed space weather, C_B from the lookback window before the start",
-    "predictive": "MSFC forecast published by the start (dispersed by k sigma), C_B from the lookback window",
+    "predictive": ("solar-cycle forecast made at the start (dispersed by k sigma), C_B from the lookback window "
+                   "with the space weather as known at the start"),
 }
 #: human headings (reports, artifacts)
 SCENARIO_TITLES = {"perfect": "Perfect knowledge", "historical": "Historical conditions",

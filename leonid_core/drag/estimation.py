@@ -125,8 +125,8 @@ class InstantaneousCb:
     ``sets``: one row per input element set (input order kept as column ``input_index``,
     rows sorted by epoch): ``epoch_mjd, a_km`` (SGP4 un-Kozai'd mean SMA, WGS-72),
     ``sma_alt_km`` (a - 6378.137 km), ``e, inc_deg, raan_deg, bstar_per_earth_radii,
-    cb_bstar_m2_per_kg, h_mean_m2_s, sma_residual_km`` (vs neighbour chord) and
-    ``status`` ('' kept, else the screening reason).
+    cb_bstar_m2_per_kg, h_mean_m2_s, sma_residual_km`` (vs neighbour chord),
+    ``status`` ('' kept, else the screening reason) and the TLE ``line1, line2``.
 
     ``pairs``: one row per pair of consecutive kept sets: ``i1, i2`` (row positions in
     ``sets``), ``t1_mjd, t2_mjd, dt_days, mid_mjd, a1_km, a2_km, da_km,
@@ -206,6 +206,8 @@ def instantaneous_cb(
     sats = read_satrecs(line1, line2, object_id)
     table = mean_element_table(sats)
     table.insert(0, "input_index", np.arange(len(table)))
+    table["line1"] = [str(x) for x in line1]  # the sets themselves: pairs can be recomputed
+    table["line2"] = [str(x) for x in line2]  # (recompute_pairs) without the history file
     if epoch_mjd is not None:
         ep = np.asarray(epoch_mjd, float)
         if ep.shape != (len(table),):
@@ -265,6 +267,40 @@ def instantaneous_cb_from_frame(df: pd.DataFrame, space_weather: SpaceWeatherSou
         kw["object_id"] = str(df["norad_id"].iloc[0])
     ep = df["epoch_mjd"].to_numpy() if "epoch_mjd" in df.columns else None
     return instantaneous_cb(df["line1"].tolist(), df["line2"].tolist(), space_weather, epoch_mjd=ep, **kw)
+
+
+def recompute_pairs(inst: InstantaneousCb, space_weather: SpaceWeatherSource, since_mjd: float, *,
+                    config: CbPairConfig = CbPairConfig(), density_model=density_kg_m3) -> InstantaneousCb:
+    """``inst`` with the physics of every computed pair ending after ``since_mjd`` (UTC MJD)
+    recomputed against ``space_weather``: the same sets, screening, pairs and sampled paths
+    (the sets' TLE lines), only the drivers of the density differ; every other pair is kept.
+    With the space weather ``inst`` was computed with, the result equals ``inst``.
+
+    Used for C_B "as known at the start" (:mod:`leonid_core.spaceweather.known_at_start`): only
+    the pairs whose samples lie within 41 days of the start see the 81-day centred F10.7
+    average reach past it, so only they need the drivers as known then."""
+    pairs = inst.pairs
+    sel = np.flatnonzero((pairs["t2_mjd"].to_numpy() > float(since_mjd))
+                         & (pairs["reject_reason"] == "").to_numpy())
+    if sel.size == 0:
+        return inst
+    sets = inst.sets
+    if "line1" not in sets.columns or "line2" not in sets.columns:
+        raise ValueError(f"{inst.object_id}: the element-set table has no TLE lines (an artefact of an older "
+                         "version): recompute the C_B set-up (--refresh cb)")
+    i1 = pairs["i1"].to_numpy()[sel].astype(np.int64)
+    i2 = pairs["i2"].to_numpy()[sel].astype(np.int64)
+    rows = np.unique(np.concatenate([i1, i2]))
+    sub = sets.iloc[rows].reset_index(drop=True)
+    sats = read_satrecs(sub["line1"], sub["line2"], inst.object_id)
+    phys, bad = _pair_physics(sub, sats, np.searchsorted(rows, i1), np.searchsorted(rows, i2),
+                              space_weather, config, density_model)
+    if bad.any():  # the same lines and offsets as before: SGP4 cannot newly fail
+        raise ValueError(f"{inst.object_id}: SGP4 failed recomputing {int(bad.sum())} pair(s) that computed before")
+    out = pairs.copy()
+    for col, val in phys.items():
+        out.loc[out.index[sel], col] = val
+    return InstantaneousCb(sets=sets, pairs=out, counts=dict(inst.counts), object_id=inst.object_id)
 
 
 _PHYS_COLS = (

@@ -129,11 +129,18 @@ def last_observed_mjd(history, at_mjd: float) -> float:
 
 
 def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: float,
-                         lookback_days: float | None = None, correction=None):
+                         lookback_days: float | None = None, correction=None, *, forecast=None,
+                         start_mjd: float | None = None):
     """Filtered C_B from the element sets ``t`` (sorted, up to the date) that the observed space
     weather covers (epoch <= ``t_obs_mjd``) -> (estimate, end of its window [MJD], number skipped).
     ``correction`` (:class:`leonid_core.drag.solar_correction.SolarDensityCorrection`): estimate
-    against the corrected density (None: the seed method)."""
+    against the corrected density (None: the seed method).
+
+    ``forecast`` (the forecast space-weather source from ``start_mjd``): the pairs' densities use
+    the space weather as known at ``start_mjd`` (:mod:`leonid_core.spaceweather.known_at_start`:
+    observed days up to then, the forecast's nominal after), so the 81-day centred F10.7 of the
+    last pairs never reads observations after the forecast's start; None: the observed record
+    alone (only for dates whose following 40 days are observed, e.g. studies)."""
     from leonid_core.drag.solar_correction import corrected_pairs
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
@@ -142,7 +149,12 @@ def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: flo
     if len(t_cb) < 3:
         raise ForecastNotPossible(f"object {norad_id}: fewer than 3 element sets up to the last observed "
                                   f"space-weather day {mjd_to_iso(t_obs_mjd)[:10]} for C_B")
-    observed = HistoricalSpaceWeather(history)
+    if forecast is None:
+        observed = HistoricalSpaceWeather(history)
+    else:
+        from leonid_core.spaceweather.known_at_start import known_at_start_source
+
+        observed = known_at_start_source(history, forecast, float(start_mjd))
     inst = instantaneous_cb(t_cb["line1"], t_cb["line2"], observed,
                             epoch_mjd=t_cb["epoch_mjd"].to_numpy(float), object_id=str(norad_id))
     if correction is not None:
@@ -206,20 +218,20 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
                         f"(threshold {ages.msfc_issue_warn_days:g})")
 
     correction = correction_for(cb_method)
-    if catalog_cb_m2_per_kg is not None:
-        cb = catalog_cb_estimate(catalog_cb_m2_per_kg, start, str(norad_id), cb_source)
-        cb_end, n_skipped = start, 0
-    else:
-        cb, cb_end, n_skipped = cb_from_element_sets(norad_id, t, history, t_obs, lookback_days, correction)
-    if n_skipped:
-        warnings.append(f"{n_skipped} element set(s) after the last observed space-weather day not used for C_B")
-
     cases = sample_cases(norad_id, "predictive", n_dispersed, dispersion)
     try:
         sw, method, anchored = forecast_source(solar_forecast, start, cases.flux_k, archive, history)
     except ValueError as exc:  # e.g. the last 3 complete observed months are older than the issue's rows
         raise ForecastNotPossible(f"object {norad_id}: {resolve_method(solar_forecast)} solar-cycle forecast not "
                                   f"possible: {exc} (--solar-forecast msfc uses the MSFC issue as published)") from None
+    if catalog_cb_m2_per_kg is not None:
+        cb = catalog_cb_estimate(catalog_cb_m2_per_kg, start, str(norad_id), cb_source)
+        cb_end, n_skipped = start, 0
+    else:  # C_B window drivers as known at the start: observed, then the forecast's nominal
+        cb, cb_end, n_skipped = cb_from_element_sets(norad_id, t, history, t_obs, lookback_days, correction,
+                                                     forecast=sw, start_mjd=start)
+    if n_skipped:
+        warnings.append(f"{n_skipped} element set(s) after the last observed space-weather day not used for C_B")
     res = propagate(mean_elements_from_row(row), start, cb.cb_m2_per_kg, sw, scale=cases.scale,
                     case=np.arange(cases.n_cases), max_days=max_days, density_factor=correction)
     d = np.where(res.status == STATUS_DEORBITED, res.deorbit_mjd, np.nan)
