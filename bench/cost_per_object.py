@@ -1,7 +1,7 @@
 """Cost per object of a cold historical backtest: where the time goes, and before/after ratios.
 
     python bench/cost_per_object.py --histories DIR --n-objects 30 --cases 20 [--profile]
-        [--baseline GIT-REV]
+        [--baseline GIT-REV] [--repeats N]
 
 * Measure: ``leonid backtest --scenario historical --dispersion 0.25 --cases N --no-figures
   --no-prefect`` on the first ``--n-objects`` objects of DIR (sorted NORAD ids), in a fresh
@@ -11,6 +11,8 @@
 * ``--baseline REV``: the same command on a checkout of REV (``git worktree``, its code on
   PYTHONPATH), run one after the other; prints both side by side with the ratio, and the
   result change: median |Δ predicted epoch| over every object × case and Δ median CRPS [days].
+  ``--repeats N``: N cold runs per tree, interleaved (new, baseline, new, ...), so both see the
+  same machine load; the medians are compared.
 * ``--profile``: cProfile of the same run in-process (``--no-prefect`` path), self time
   grouped into ingest, C_B pairs, SGP4 sampling, NRLMSISE-00, propagation steps, scoring,
   Parquet/JSON I/O and the rest (imports, pandas, orchestration).
@@ -123,8 +125,20 @@ def profile(hist: Path, cases: int, work: Path, top: int) -> None:
     stats.sort_stats("tottime").print_stats(top)
 
 
+def median_run(runs: list[dict]) -> dict:
+    """The run with the median CPU seconds (its predictions are the compared ones; every
+    repeat of one tree gives the same predictions), with the medians of CPU and wall."""
+    import statistics
+
+    ranked = sorted(runs, key=lambda m: m["cpu_s"])
+    out = dict(ranked[(len(ranked) - 1) // 2])
+    for k in ("cpu_s", "wall_s", "cpu_s_per_object"):
+        out[k] = statistics.median(m[k] for m in runs)
+    return out
+
+
 def compare(new: dict, old: dict) -> None:
-    print(f"{'':<28} {'baseline':>12} {'this tree':>12} {'ratio':>8}")
+    print(f"{'(medians)':<28} {'baseline':>12} {'this tree':>12} {'ratio':>8}")
     for k, fmt in (("cpu_s", "{:.1f}"), ("wall_s", "{:.1f}"), ("cpu_s_per_object", "{:.2f}")):
         print(f"{k:<28} {fmt.format(old[k]):>12} {fmt.format(new[k]):>12} {old[k] / new[k]:>7.2f}x")
     a = pd.read_parquet(old["predictions"]).set_index(["norad_id", "case"])["predicted_epoch"]
@@ -142,6 +156,8 @@ def main() -> int:
     ap.add_argument("--n-objects", type=int, default=30)
     ap.add_argument("--cases", type=int, default=20, help="dispersed cases (plus the nominal one)")
     ap.add_argument("--baseline", default=None, metavar="REV", help="git revision to compare against")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="cold runs per tree (interleaved with the baseline's); the median is reported")
     ap.add_argument("--profile", action="store_true", help="cProfile breakdown instead of the timed run")
     ap.add_argument("--top", type=int, default=25)
     args = ap.parse_args()
@@ -154,20 +170,42 @@ def main() -> int:
         if args.profile:
             profile(work / "hist", args.cases, work, args.top)
             return 0
-        new = measure(REPO, work / "hist", args.cases, work, "new")
+        base = None
         if args.baseline:
             base = work / "baseline-tree"
             subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base), args.baseline],
                            check=True, capture_output=True)
-            try:
-                old = measure(base, work / "hist", args.cases, work, "baseline")
-            finally:
+        try:
+            # untimed: a fresh checkout compiles (and caches) the numba kernels on its first run
+            one = work / "hist-warm"
+            subset(args.histories, 2, one)
+            for root, label in ((REPO, "warm-new"), (base, "warm-baseline")):
+                if root is not None:
+                    try:
+                        measure(root, one, 1, work, label)
+                    except SystemExit:  # e.g. both objects excluded: the kernels are loaded anyway
+                        pass
+            news, olds = [], []
+            for r in range(args.repeats):  # interleaved, so both sides see the same load
+                news.append(measure(REPO, work / "hist", args.cases, work, f"new{r}"))
+                if base is not None:
+                    olds.append(measure(base, work / "hist", args.cases, work, f"baseline{r}"))
+        finally:
+            if base is not None:
                 subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)],
                                check=False, capture_output=True)
+        new = median_run(news)
+        print(f"this tree, {len(news)} cold run(s): CPU s per object "
+              + ", ".join(f"{m['cpu_s_per_object']:.2f}" for m in news))
+        if olds:
+            old = median_run(olds)
+            print(f"baseline {args.baseline}, {len(olds)} cold run(s): CPU s per object "
+                  + ", ".join(f"{m['cpu_s_per_object']:.2f}" for m in olds))
             compare(new, old)
         else:
-            print(f"cold run: {new['cpu_s']:.1f} CPU s, {new['wall_s']:.1f} s wall, {new['n_objects']} objects scored "
-                  f"-> {new['cpu_s_per_object']:.2f} CPU s per object (median CRPS {new['median_crps_days']:.2f} d)")
+            print(f"cold run (median of {len(news)}): {new['cpu_s']:.1f} CPU s, {new['wall_s']:.1f} s wall, "
+                  f"{new['n_objects']} objects scored -> {new['cpu_s_per_object']:.2f} CPU s per object "
+                  f"(median CRPS {new['median_crps_days']:.2f} d)")
     return 0
 
 

@@ -378,3 +378,33 @@ def test_mean_kepler_path_sits_below_the_sgp4_path(excerpt):
     ratio = (b.pairs["rho_mean_kg_m3"] / a.pairs["rho_mean_kg_m3"]).to_numpy()
     assert np.all((ratio > 1.03) & (ratio < 1.15))
     np.testing.assert_allclose(b.pairs["cb_m2_per_kg"] * ratio, a.pairs["cb_m2_per_kg"], rtol=0.02)
+
+
+def test_pair_cache_samples_each_pair_once_and_changes_nothing(excerpt):
+    # the backtest set-up computes the history up to the start and up to the truth: with one
+    # shared cache the common pairs are sampled once, and both results are bit-identical to
+    # independent calls (a pair's physics depends only on its two element sets)
+    l1, l2 = _small(excerpt, n=16)
+    calls = []
+
+    def counting_density(t, lat, lon, alt, drivers):
+        from leonid_core.dynamics.atmosphere import density_kg_m3
+
+        calls.append(np.size(t))
+        return density_kg_m3(t, lat, lon, alt, drivers)
+
+    short_ref = instantaneous_cb(l1[:10], l2[:10], _sw())
+    long_ref = instantaneous_cb(l1, l2, _sw())
+    cache: dict = {}
+    short = instantaneous_cb(l1[:10], l2[:10], _sw(), pair_cache=cache, density_model=counting_density)
+    n_short = sum(calls)
+    long = instantaneous_cb(l1, l2, _sw(), pair_cache=cache, density_model=counting_density)
+    n_long = sum(calls) - n_short
+    pd_testing = pytest.importorskip("pandas").testing
+    pd_testing.assert_frame_equal(short.pairs, short_ref.pairs)
+    pd_testing.assert_frame_equal(long.pairs, long_ref.pairs)
+    assert long.counts == long_ref.counts
+    # only the pairs after the short history's end were sampled the second time
+    new_pairs = long_ref.pairs["t1_mjd"] >= short_ref.pairs["t2_mjd"].max()
+    assert n_long == long_ref.pairs.loc[new_pairs, "n_samples"].sum() > 0
+    assert n_short == short_ref.pairs["n_samples"].sum()

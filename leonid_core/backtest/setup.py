@@ -125,13 +125,16 @@ def prepare_object(
 
     before_start = table.iloc[: idx + 1]
     to_truth = table[table["epoch_mjd"] <= truth.truth_mjd]
+    # the pairs before the start are the same in both histories: sampled once (pair_cache;
+    # a pair's physics depends only on its two element sets, so the start's C_B is unchanged)
+    pair_cache: dict = {}
     try:
         inst_start = instantaneous_cb(before_start["line1"], before_start["line2"], space_weather,
                                       epoch_mjd=before_start["epoch_mjd"].to_numpy(float),
-                                      object_id=str(norad_id))
+                                      object_id=str(norad_id), pair_cache=pair_cache)
         inst_truth = instantaneous_cb(to_truth["line1"], to_truth["line2"], space_weather,
                                       epoch_mjd=to_truth["epoch_mjd"].to_numpy(float),
-                                      object_id=str(norad_id))
+                                      object_id=str(norad_id), pair_cache=pair_cache)
     except SpaceWeatherCoverageError as exc:
         raise ObjectExcluded(norad_id, f"space weather: {exc}") from None
 

@@ -175,6 +175,7 @@ def instantaneous_cb(
     config: CbPairConfig = CbPairConfig(),
     density_model=density_kg_m3,
     object_id: str = "",
+    pair_cache: dict | None = None,
 ) -> InstantaneousCb:
     """Instantaneous C_B for every pair of successive (screened) element sets.
 
@@ -190,6 +191,13 @@ def instantaneous_cb(
     density_model : callable ``(mjd, lat_deg, lon_deg, alt_km, drivers) -> kg/m^3``
     object_id : str
         Used in error messages and carried on the result.
+    pair_cache : dict, optional
+        Pair physics already computed, keyed by the two element sets' TLE lines; filled
+        with this call's pairs. Share one dict ONLY between calls with the same
+        ``space_weather``, ``config`` and ``density_model`` (e.g. the history up to a
+        start and the same history up to a later date): a pair's physics depends on
+        nothing but its two element sets and those, so a cached pair is bit-identical to
+        a recomputed one (tested) and each pair is sampled once.
 
     Returns
     -------
@@ -243,7 +251,8 @@ def instantaneous_cb(
     reason[plane_bad] = REASON_PLANE_JUMP
     ok = np.flatnonzero(reason == "")
     if ok.size:
-        phys, sgp4_bad = _pair_physics(table, sats, i1[ok], i2[ok], space_weather, config, density_model)
+        phys, sgp4_bad = _cached_pair_physics(table, sats, i1[ok], i2[ok], space_weather, config, density_model,
+                                              pair_cache, line1, line2)
         for col, val in phys.items():
             pairs.loc[pairs.index[ok], col] = val
         reason[ok[sgp4_bad]] = REASON_SGP4_ERROR
@@ -329,6 +338,21 @@ def _pair_frame(table: pd.DataFrame, i1: np.ndarray, i2: np.ndarray) -> pd.DataF
     for col in _PHYS_COLS:
         df[col] = np.nan
     return df
+
+
+def _cached_pair_physics(table, sats, i1, i2, space_weather, config, density_model, cache, line1, line2):
+    """:func:`_pair_physics` for the pairs not in ``cache`` (None: no cache); the rest copied."""
+    if cache is None:
+        return _pair_physics(table, sats, i1, i2, space_weather, config, density_model)
+    src = table["input_index"].to_numpy()
+    keys = [(line1[src[a]], line2[src[a]], line1[src[b]], line2[src[b]]) for a, b in zip(i1, i2)]
+    todo = np.array([k not in cache for k in keys], dtype=bool)
+    if todo.any():
+        new, bad = _pair_physics(table, sats, i1[todo], i2[todo], space_weather, config, density_model)
+        for j, k in enumerate(np.flatnonzero(todo)):
+            cache[keys[k]] = ({c: new[c][j] for c in _PHYS_COLS}, bool(bad[j]))
+    cols = {c: np.array([cache[k][0][c] for k in keys], dtype=float) for c in _PHYS_COLS}
+    return cols, np.array([cache[k][1] for k in keys], dtype=bool)
 
 
 def _pair_physics(table, sats, i1, i2, space_weather, config, density_model):
