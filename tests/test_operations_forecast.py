@@ -158,3 +158,22 @@ def test_space_track_history_fills_the_cache_when_credentials_are_configured(cap
     assert calls and calls[0][0] == [41459] and (calls[0][1][1] - calls[0][1][0]).days == 60
     assert (offline / "watch_histories" / "histories" / "41459.tle").read_text().count("\n1 ") > 100
     assert "not-a-real-password" not in out.out + out.err
+
+
+def test_summary_of_an_object_outliving_the_horizon_is_valid_json():
+    # a LEO object above ~600 km: most cases still in orbit after max_days -> the median
+    # lifetime is unknown (None, with n_beyond_max_days), not inf (which JSON cannot carry)
+    import numpy as np
+
+    from leonid_core.jsonable import to_jsonable
+    from leonid_core.operations.lifetime_forecast import LifetimeForecast
+
+    d = np.array([60_800.0, np.nan, np.nan, np.nan, np.nan])
+    f = LifetimeForecast(1, 60_735.0, 60_734.5, 0.01, float("nan"), d, np.ones(5), np.zeros(5), "test", 9_500.0)
+    s = f.summary()
+    assert s["median_lifetime_years"] is None and s["n_beyond_max_days"] == 4
+    assert s["p_deorbit_within_1y"] == 0.2
+    json.dumps(to_jsonable(s, "summary"), allow_nan=False)
+    d[:3] = [60_800.0, 60_900.0, 61_000.0]
+    assert LifetimeForecast(1, 60_735.0, 60_734.5, 0.01, 0.0, d, np.ones(5), np.zeros(5), "t", 9_500.0).summary()[
+        "median_lifetime_years"] == pytest.approx((61_000.0 - 60_735.0) / 365.25)  # 3rd of 5

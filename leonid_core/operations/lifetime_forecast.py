@@ -87,13 +87,18 @@ class LifetimeForecast:
             "n_cases": int(d.size), "nominal_deorbit": mjd_to_iso(d[0])[:10] if fin[0] else None,
             "deorbit_quantiles": q,
             "deorbit_quantiles_mjd": {k: (float(v) if np.isfinite(v) else None) for k, v in zip(q, qv)},
-            "median_lifetime_years": float(np.median(np.where(fin, life, np.inf))),
+            # None when the median case is still in orbit after max_days (n_beyond_max_days says how many)
+            "median_lifetime_years": _finite_or_none(np.median(np.where(fin, life, np.inf))),
         }
         for h in HORIZONS_YEARS:
             out[f"p_deorbit_within_{h}y"] = float(np.mean(fin & (life <= h)))
         out |= {"n_beyond_max_days": int((~fin).sum()), "max_days": self.max_days,
                 "space_weather": self.space_weather, "inputs": self.inputs, "warnings": list(self.warnings)}
         return out
+
+
+def _finite_or_none(x) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 def forecast_source(method: str, start_mjd: float, flux_k, archive, history):
