@@ -3,6 +3,8 @@ quarantined with file, line and code, and implausible values are rejected."""
 
 from __future__ import annotations
 
+import re
+
 from pathlib import Path
 
 import numpy as np
@@ -182,8 +184,10 @@ def test_discos_non_finite_and_implausible_mass(tmp_path):
     assert np.isfinite(d.table["cb_m2_per_kg"]).all()
 
 
-@pytest.mark.parametrize("value", ["5.0", "1e-300", "99999"])
-def test_implausible_f107_is_an_error_naming_line_and_field(tmp_path, value):
+@pytest.mark.parametrize("value", ["5.0", "1e-300", "99999", "nan", "inf"])
+def test_implausible_f107_is_quarantined_naming_line_and_field(tmp_path, value):
+    """F10.7 of 5 sfu or 1e-300 (measured in issue 12): that row is quarantined (sw_range) with
+    file, line and field; its day is a gap, the other days load unchanged."""
     src = (DATA / "spaceweather" / "SW-All_excerpt.csv").read_text().splitlines()
     head = src[0].split(",")
     i = head.index("F10.7_OBS")
@@ -192,8 +196,13 @@ def test_implausible_f107_is_an_error_naming_line_and_field(tmp_path, value):
     src[5] = ",".join(row)
     p = tmp_path / "SW-All.csv"
     p.write_text("\n".join(src) + "\n")
-    with pytest.raises(ValueError, match=rf"SW-All.csv:6: field F10.7_obs: .* outside the plausible 30..2000 sfu"):
-        load_sw_csv(p)
+    h = load_sw_csv(p)
+    (q,) = h.report.quarantine
+    assert (q.source, q.line, q.code) == (str(p), 6, "sw_range")
+    assert re.fullmatch(r"field F10.7_obs: .* outside the plausible 30..2000 sfu \(missing or damaged value\?\)", q.reason)
+    assert list(h.missing_dates) == [np.datetime64(row[0])] and np.isnan(h.f107_obs[4])
+    assert f"SW-All.csv:6: sw_range: field F10.7_obs" in h.gaps[row[0]]
+    assert h.valid.sum() == h.ndays - 1
 
 
 def test_damaged_index_rows_cost_their_object_only(tmp_path):

@@ -274,18 +274,49 @@ SW_CSV_SEED = _seed("SW-All_120days.csv")
 SW_TXT_SEED = (DATA / "spaceweather" / "SW-All_excerpt.txt").read_text()
 
 
-def _check_sw(path: Path) -> None:
+SW_CODES = {"sw_format", "sw_range", "sw_date", "sw_conflict"}
+SW_TXT_REF = swf.load_sw_txt(DATA / "spaceweather" / "SW-All_excerpt.txt")
+SW_CSV_REF = swf.load_sw_csv(FUZZ / "SW-All_120days.csv")
+
+
+def _check_sw(path: Path):
+    """The hardening rules for one parsed space-weather file; returns the history (None when
+    the file as a whole is unreadable, which must be a ValueError naming it)."""
     try:
         h = swf.parse_space_weather(path)
     except ValueError as exc:
         assert str(path) in str(exc)
-        return
+        return None
+    r = h.report
+    assert r.n_read == r.n_ok + r.n_duplicates + r.n_quarantined + r.n_skipped_other
+    assert r.n_quarantined == len(r.quarantine) and r.n_ok == int(h.valid.sum())
+    for e in r.quarantine:
+        assert e.source == str(path) and e.code in SW_CODES and e.line >= 1, e
+    v = h.valid
     lo, hi = swf.F107_DAILY_RANGE_SFU
     for a in (h.f107_obs, h.f107_adj):
-        assert ((a >= lo) & (a <= hi)).all()
+        assert ((a[v] >= lo) & (a[v] <= hi)).all() and np.isnan(a[~v]).all()
     lo, hi = swf.AP_RANGE
-    assert ((h.ap_3h >= lo) & (h.ap_3h <= hi)).all() and ((h.ap_daily >= lo) & (h.ap_daily <= hi)).all()
+    assert ((h.ap_3h[v] >= lo) & (h.ap_3h[v] <= hi)).all() and ((h.ap_daily[v] >= lo) & (h.ap_daily[v] <= hi)).all()
     assert (np.diff(h.dates.astype(np.int64)) == 1).all()
+    assert set(h.gaps) == {str(d) for d in h.dates[~v]}
+    # no NaN ever reaches NRLMSISE-00: every usable time gives finite inputs, the others raise
+    if h.n_observed >= 81 and h.valid[:h.n_observed].sum() >= 81:
+        from leonid_core.spaceweather.history import HistoricalSpaceWeather, SpaceWeatherGapError
+
+        try:
+            src = HistoricalSpaceWeather(h)
+        except ValueError:  # e.g. too few observed rows left
+            return h
+        t = np.arange(*src.coverage_mjd, 0.125) + 0.01
+        ok = src.usable(t)
+        if ok.any():
+            m = src.msis_inputs(t[ok])
+            assert np.isfinite(m.f107).all() and np.isfinite(m.f107a).all() and np.isfinite(m.ap).all()
+        if (~ok).any():
+            with pytest.raises(SpaceWeatherGapError, match="no usable space weather for"):
+                src.msis_inputs(t[~ok][:1])
+    return h
 
 
 @SETTINGS
@@ -302,6 +333,48 @@ def test_space_weather_fixed_width_mutations(tmp_path_factory, text):
     p = tmp_path_factory.mktemp("sw") / "SW-All.txt"
     p.write_text(text, encoding="ascii", errors="replace")
     _check_sw(p)
+
+
+def _costs_at_most_that_day(h, ref, text, k):
+    """A mutation inside line k changed nothing but (at most) the day of that line."""
+    r = h.report
+    assert r.n_quarantined <= 1 and all(e.line == k + 1 for e in r.quarantine)
+    assert int((~h.valid).sum()) <= 1
+    common = np.intersect1d(h.dates[h.valid], ref.dates)
+    assert common.size >= ref.ndays - 1
+    i, j = ((common - x.dates[0]).astype(int) for x in (h, ref))
+    for name in ("f107_obs", "f107_adj", "ap_daily", "ap_3h"):
+        a, b = getattr(h, name)[i], getattr(ref, name)[j]
+        same = (a == b) if a.ndim == 1 else (a == b).all(axis=1)
+        assert same.sum() >= a.shape[0] - 1  # only the damaged line's own values may differ (still plausible)
+
+
+@SETTINGS
+@given(mutated(SW_CSV_SEED, single_line=True))
+def test_space_weather_csv_damage_in_one_row_costs_that_day_only(tmp_path_factory, case):
+    text, k = case
+    p = tmp_path_factory.mktemp("sw") / "SW-All.csv"
+    p.write_text(text, encoding="ascii", errors="replace")
+    h = _check_sw(p)
+    if h is None:
+        assert k == 0  # only a damaged header makes the file unreadable
+        return
+    if k > 0:
+        _costs_at_most_that_day(h, SW_CSV_REF, text, k)
+
+
+@SETTINGS
+@given(mutated(SW_TXT_SEED, single_line=True))
+def test_space_weather_fixed_width_damage_in_one_row_costs_that_day_only(tmp_path_factory, case):
+    text, k = case
+    line = SW_TXT_SEED.split("\n")[k]
+    if not line[:1].isdigit():  # keyword/section lines are the file's structure, not a row
+        return
+    p = tmp_path_factory.mktemp("sw") / "SW-All.txt"
+    p.write_text(text, encoding="ascii", errors="replace")
+    h = _check_sw(p)
+    assert h is not None
+    _costs_at_most_that_day(h, SW_TXT_REF, text, k)
 
 
 # --------------------------------------------------------------------------- MSFC

@@ -431,47 +431,110 @@ def _line_of(lines, prefix):
     return next(i for i, ln in enumerate(lines) if ln.startswith(prefix))
 
 
-def test_malformed_txt_field_names_file_line_field(tmp_path):
+def _only_gap(h, day, ref):
+    """``h`` equals the undamaged ``ref`` except that ``day`` is a gap (NaN, valid False)."""
+    i = h.index_of(day)
+    assert not h.valid[i] and np.isnan(h.f107_obs[i]) and np.isnan(h.ap_3h[i]).all()
+    assert h.valid.sum() == ref.valid.sum() - 1 and (h.dates == ref.dates).all()
+    keep = np.arange(h.ndays) != i
+    for name in ("f107_obs", "f107_adj", "f107_obs_ctr81", "f107_obs_lst81", "ap_daily", "ap_3h"):
+        np.testing.assert_array_equal(getattr(h, name)[keep], getattr(ref, name)[keep])
+
+
+def test_malformed_txt_field_is_quarantined_naming_file_line_field(tmp_path):
+    """A damaged row costs its day only: quarantined with file, line, field and code; the
+    day is a gap that a query needing it names (never a NaN density)."""
+    from leonid_core.spaceweather.history import SpaceWeatherGapError
+
+    ref = load_space_weather(AGI_TXT)
     lines = AGI_TXT.read_text().splitlines(keepends=True)
-    i = _line_of(lines, "2025 06 10")
+    i = _line_of(lines, "2025 09 10")
 
     def bad_ap3(ls):
         ls = list(ls)
         ls[i] = ls[i][:55] + " x1" + ls[i][58:]
         return ls
 
-    p = _edit(AGI_TXT, tmp_path / "bad.txt", bad_ap3)
-    with pytest.raises(ValueError, match=rf"bad\.txt:{i + 1}: field ap3 \(columns 55-58\) is not a number"):
-        load_space_weather(p)
+    h = load_space_weather(_edit(AGI_TXT, tmp_path / "bad.txt", bad_ap3))
+    (q,) = h.report.quarantine
+    assert (q.source, q.line, q.code) == (str(tmp_path / "bad.txt"), i + 1, "sw_format")
+    assert q.reason == "field ap3 (columns 55-58) is not a number: 'x1'"
+    _only_gap(h, "2025-09-10", ref)
+    assert f"bad.txt:{i + 1}: sw_format: field ap3" in h.gaps["2025-09-10"]
+    r = h.report
+    assert r.n_read == r.n_ok + r.n_duplicates + r.n_quarantined + r.n_skipped_other and r.n_quarantined == 1
+    src = HistoricalSpaceWeather(h)
+    t = float(datetime64_to_mjd(np.datetime64("2025-09-10T12:00")))
+    with pytest.raises(SpaceWeatherGapError, match=r"no usable space weather for 2025-09-10T12:00:00.*"
+                                                   rf"the ap history.*2025-09-10: quarantined: .*bad\.txt:{i + 1}"):
+        src.msis_inputs(np.array([100.0 + src.coverage_mjd[0], t]))
+    # the previous-day F10.7 of 06-11 needs 06-10 too; 06-13 (ap 57 h back reaches 06-10 21h? no: 06-11 00h) is fine
+    with pytest.raises(SpaceWeatherGapError, match=r"2025-09-11T06.*previous day's F10.7 \(2025-09-10"):
+        src.msis_inputs(np.array([t + 0.75]))
+    ok = np.array([t + 3.0, t - 3.0])
+    ref_src = HistoricalSpaceWeather(ref)
+    got, want = src.msis_inputs(ok), ref_src.msis_inputs(ok)
+    np.testing.assert_array_equal(got.ap, want.ap)
+    np.testing.assert_array_equal(got.f107, want.f107)
+    assert np.all(np.abs(got.f107a / want.f107a - 1) < 0.01)  # one of 81 days missing: mean of the other 80
+    assert src.usable(ok).all() and not src.usable(np.array([t])).any()
+    assert list(src.unusable_between(np.array([t - 5, t + 3]), np.array([t - 4, t + 4]))) == [False, False]
+    assert src.unusable_between(np.array([t - 5]), np.array([t + 5]))[0]
 
     def blank_obs(ls):
         ls = list(ls)
         ls[i] = ls[i][:112] + " " * 6 + ls[i][118:]
         return ls
 
-    p = _edit(AGI_TXT, tmp_path / "blank.txt", blank_obs)
-    with pytest.raises(ValueError, match=rf"blank\.txt:{i + 1}: field F10.7_obs \(columns 113-118\) is blank"):
-        load_space_weather(p)
+    h = load_space_weather(_edit(AGI_TXT, tmp_path / "blank.txt", blank_obs))
+    assert [e.reason for e in h.report.quarantine] == ["field F10.7_obs (columns 113-118) is blank"]
+    _only_gap(h, "2025-09-10", ref)
 
 
-def test_gap_is_an_error_naming_file_line_and_dates(tmp_path):
+def test_missing_row_is_a_gap_naming_the_lines(tmp_path):
+    ref = load_space_weather(AGI_TXT)
     lines = AGI_TXT.read_text().splitlines(keepends=True)
-    i = _line_of(lines, "2025 06 10")
-    p = _edit(AGI_TXT, tmp_path / "gap.txt", lambda ls: ls[:i] + ls[i + 1 :])
-    with pytest.raises(ValueError, match=rf"gap\.txt:{i + 1}: gap in the daily series: 2025-06-11 follows 2025-06-09"):
-        load_space_weather(p)
-    # a gap constructed directly is refused too
+    i = _line_of(lines, "2025 09 10")
+    h = load_space_weather(_edit(AGI_TXT, tmp_path / "gap.txt", lambda ls: ls[:i] + ls[i + 1 :]))
+    _only_gap(h, "2025-09-10", ref)
+    assert h.gaps == {"2025-09-10": f"no row in {tmp_path / 'gap.txt'} between lines {i} and {i + 1}"}
+    assert h.report.n_quarantined == 0
+    assert any("NUM_OBSERVED_POINTS says 319 but the section has 318" in n for n in h.report.notes)
+    # a gap constructed directly as non-consecutive dates is refused: gaps are explicit
     h = synthetic(50)
     with pytest.raises(ValueError, match="synthetic: daily series not consecutive"):
         SpaceWeatherHistory(**{**h.__dict__, "dates": np.concatenate([h.dates[:10], h.dates[11:], h.dates[-1:] + 1])})
 
 
+def test_damaged_dates_cost_their_row(tmp_path):
+    """A damaged date (out of place, invalid, or a second different row for a day) costs
+    that row: the rows after it load (before: 'gap in the daily series' rejected the file)."""
+    ref = load_space_weather(CT_CSV)
+    lines = CT_CSV.read_text().splitlines(keepends=True)
+    i = _line_of(lines, "2025-06-10")
+    for new, code in (("2015-06-10", "sw_date"), ("2025-16-10", "sw_date"), ("2025-06-11", "sw_date"),
+                      ("2035-06-10", "sw_date")):
+        p = _edit(CT_CSV, tmp_path / "d.csv", lambda ls: ls[:i] + [ls[i].replace("2025-06-10", new)] + ls[i + 1:])
+        h = load_space_weather(p)
+        assert [(e.line, e.code) for e in h.report.quarantine] == [(i + 1, code)], new
+        _only_gap(h, "2025-06-10", ref)
+    # two different rows for one day: both quarantined; an identical repeat is a duplicate
+    conflict = lines[i].replace(",OBS,", ",OBS,").split(",")
+    conflict[24] = "150.0"
+    p = _edit(CT_CSV, tmp_path / "c.csv", lambda ls: ls[:i + 1] + [",".join(conflict)] + ls[i + 1:])
+    h = load_space_weather(p)
+    assert [(e.line, e.code) for e in h.report.quarantine] == [(i + 1, "sw_conflict"), (i + 2, "sw_conflict")]
+    _only_gap(h, "2025-06-10", ref)
+    h = load_space_weather(_edit(CT_CSV, tmp_path / "dup.csv", lambda ls: ls[:i + 1] + [ls[i]] + ls[i + 1:]))
+    assert h.report.n_duplicates == 1 and h.report.n_quarantined == 0 and h.valid.all()
+
+
 def test_txt_structure_errors(tmp_path):
     lines = AGI_TXT.read_text().splitlines(keepends=True)
     j = _line_of(lines, "BEGIN MONTHLY_FIT")
-    p = _edit(AGI_TXT, tmp_path / "count.txt", lambda ls: ls[: j + 1] + ls[j + 2 :])
-    with pytest.raises(ValueError, match=r"count\.txt:\d+: NUM_MONTHLY_FIT_POINTS says 6 but the section has 5"):
-        load_space_weather(p)
+    h = load_space_weather(_edit(AGI_TXT, tmp_path / "count.txt", lambda ls: ls[: j + 1] + ls[j + 2 :]))
+    assert [n.split(": ", 1)[1] for n in h.report.notes] == [
+        "NUM_MONTHLY_FIT_POINTS says 6 but the section has 5 rows (rows missing or added?)"]
     p = _edit(AGI_TXT, tmp_path / "sec.txt", lambda ls: [ln.replace("BEGIN MONTHLY_FIT", "BEGIN WEEKLY") for ln in ls])
     with pytest.raises(ValueError, match=rf"sec\.txt:{j + 1}: unknown section 'BEGIN WEEKLY'"):
         load_space_weather(p)
@@ -486,19 +549,29 @@ def test_txt_structure_errors(tmp_path):
         load_space_weather(tmp_path / "nope.txt")
 
 
-def test_malformed_csv_names_file_line_field(tmp_path):
+def test_malformed_csv_rows_are_quarantined(tmp_path):
+    ref = load_space_weather(CT_CSV)
     lines = CT_CSV.read_text().splitlines(keepends=True)
     i = _line_of(lines, "2025-06-10")
-    p = _edit(CT_CSV, tmp_path / "bad.csv", lambda ls: ls[:i] + [ls[i].replace(",OBS,", ",XYZ,")] + ls[i + 1 :])
-    with pytest.raises(ValueError, match=rf"bad\.csv:{i + 1}: field F10.7_DATA_TYPE has unknown value 'XYZ'"):
-        load_space_weather(p)
+    h = load_space_weather(_edit(CT_CSV, tmp_path / "bad.csv", lambda ls: ls[:i] + [ls[i].replace(",OBS,", ",XYZ,")] + ls[i + 1 :]))
+    assert [(e.line, e.code, e.reason) for e in h.report.quarantine] == [
+        (i + 1, "sw_format", "field F10.7_DATA_TYPE has unknown value 'XYZ'")]
+    _only_gap(h, "2025-06-10", ref)
     fields = lines[i].split(",")
     fields[24] = "abc"  # F10.7_OBS
-    p = _edit(CT_CSV, tmp_path / "bad2.csv", lambda ls: ls[:i] + [",".join(fields)] + ls[i + 1 :])
-    with pytest.raises(ValueError, match=rf"bad2\.csv:{i + 1}: field F10.7_OBS is not a number: 'abc'"):
-        load_space_weather(p)
+    h = load_space_weather(_edit(CT_CSV, tmp_path / "bad2.csv", lambda ls: ls[:i] + [",".join(fields)] + ls[i + 1 :]))
+    assert [(e.line, e.reason) for e in h.report.quarantine] == [(i + 1, "field F10.7_OBS is not a number: 'abc'")]
+    h = load_space_weather(_edit(CT_CSV, tmp_path / "q.csv", lambda ls: ls[:i] + [ls[i].replace(",", ',"', 1)] + ls[i + 1 :]))
+    assert [(e.line, e.code) for e in h.report.quarantine] == [(i + 1, "sw_format")]  # a stray quote: that line only
+    _only_gap(h, "2025-06-10", ref)
+    # a PRD row among the observed ones, an OBS row among the predicted ones: that row only
+    k = _line_of(lines, "2026-03-01")
+    h = load_space_weather(_edit(CT_CSV, tmp_path / "o.csv", lambda ls: ls[:i] + [ls[i].replace(",OBS,", ",PRD,")]
+                                 + ls[i + 1:k] + [ls[k].replace(",PRD,", ",OBS,")] + ls[k + 1:]))
+    assert [(e.line, e.code) for e in h.report.quarantine] == [(i + 1, "sw_format"), (k + 1, "sw_format")]
+    assert h.last_observed_date == ref.last_observed_date
     p = _edit(CT_CSV, tmp_path / "hdr.csv", lambda ls: [ls[0].replace("AP_AVG", "APAVG")] + ls[1:])
-    with pytest.raises(ValueError, match=r"hdr\.csv:1: CSV header lacks column\(s\) AP_AVG"):
+    with pytest.raises(ValueError, match=r"hdr\.csv:1: not a CelesTrak space-weather CSV: header lacks AP_AVG"):
         load_space_weather(p)
 
 

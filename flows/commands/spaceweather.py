@@ -72,6 +72,8 @@ def _summary(args: argparse.Namespace) -> dict:
         "msis_rows": "observed + daily predicted" if args.include_predicted else "observed only",
         "msis_coverage": {"start": mjd_to_iso(lo), "end_exclusive": mjd_to_iso(hi)},
         "flare_burst_days_replaced": [str(d) for d in source.flare_burst_dates],
+        "rows": history.report.to_dict(max_entries=20) if history.report is not None else None,
+        "days_without_usable_row": {d: r for d, r in history.gaps.items()},
     }
     if args.at:
         mjd = float(to_mjd(args.at))
@@ -108,6 +110,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"last daily row:     {out['last_daily_row']} ({out['n_days'] - out['n_observed_days']} daily predicted)")
     cov = out["msis_coverage"]
     print(f"NRLMSISE-00 inputs: {cov['start']} .. {cov['end_exclusive']} (exclusive; {out['msis_rows']})")
+    r = out["rows"]
+    if r:
+        print(f"rows:               read {r['n_read']} = ok {r['n_ok']} + duplicates {r['n_duplicates']} + "
+              f"quarantined {r['n_quarantined']} + monthly (skipped) {r['n_skipped_other']}")
+        for e in r["quarantine"]:
+            print(f"  quarantined: {e['source']}:{e['line']}: {e['code']}: {e['reason']}")
+        for note in r["notes"]:
+            print(f"  note: {note}")
+    gaps = out["days_without_usable_row"]
+    if gaps:
+        print(f"days without a usable row ({len(gaps)}; a time that needs one is an error): "
+              + ", ".join(list(gaps)[:10]) + (" ..." if len(gaps) > 10 else ""))
     if out["flare_burst_days_replaced"]:
         print(f"flare-burst F10.7 days replaced by previous day: {', '.join(out['flare_burst_days_replaced'])}")
     if "at" in out:

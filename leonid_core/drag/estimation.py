@@ -117,6 +117,12 @@ from leonid_core.spaceweather.source import SpaceWeatherSource
 REASON_INTERVAL_TOO_LONG = "interval_too_long"
 REASON_PLANE_JUMP = "plane_jump"
 REASON_SGP4_ERROR = "sgp4_error"
+#: the pair's interval needs a day the space-weather file lacks (missing or quarantined row):
+#: the pair is rejected, the object's other pairs are used
+REASON_SPACE_WEATHER_GAP = "space_weather_gap"
+#: margin after t2 covered by the gap check [days]: a pair shorter than one orbit samples one
+#: whole orbit from t1 (at most ~0.07 d in LEO)
+_GAP_MARGIN_DAYS = 0.1
 
 @dataclass
 class InstantaneousCb:
@@ -184,7 +190,9 @@ def instantaneous_cb(
     line1, line2 : sequences of str
         TLE lines of ONE object (any order; sorted by epoch here).
     space_weather : SpaceWeatherSource
-        Drivers for NRLMSISE-00 at every path sample (coverage errors propagate).
+        Drivers for NRLMSISE-00 at every path sample (coverage errors propagate). A source
+        with gaps (``unusable_between``, e.g. a history with a quarantined day) rejects the
+        pairs whose interval needs a missing day (``space_weather_gap``) instead of failing.
     epoch_mjd : array, optional
         Epochs [UTC MJD] as parsed elsewhere; checked against the lines (1 ms).
     config : CbPairConfig
@@ -249,6 +257,10 @@ def instantaneous_cb(
     reason[pairs["dt_days"].to_numpy() > config.max_interval_days] = REASON_INTERVAL_TOO_LONG
     plane_bad = (pairs["plane_change_deg"].to_numpy() > config.max_plane_change_deg) & (reason == "")
     reason[plane_bad] = REASON_PLANE_JUMP
+    gap_check = getattr(space_weather, "unusable_between", None)
+    if gap_check is not None and len(pairs):
+        gap = gap_check(pairs["t1_mjd"].to_numpy(), pairs["t2_mjd"].to_numpy() + _GAP_MARGIN_DAYS) & (reason == "")
+        reason[gap] = REASON_SPACE_WEATHER_GAP
     ok = np.flatnonzero(reason == "")
     if ok.size:
         phys, sgp4_bad = _cached_pair_physics(table, sats, i1[ok], i2[ok], space_weather, config, density_model,
@@ -262,6 +274,8 @@ def instantaneous_cb(
     counts["n_pairs"] = int(len(pairs))
     for r in (REASON_INTERVAL_TOO_LONG, REASON_PLANE_JUMP, REASON_SGP4_ERROR):
         counts[r] = int(np.sum(reason == r))
+    if np.any(reason == REASON_SPACE_WEATHER_GAP):  # only when it happens: clean runs keep their counts
+        counts[REASON_SPACE_WEATHER_GAP] = int(np.sum(reason == REASON_SPACE_WEATHER_GAP))
     counts["n_pairs_computed"] = int(np.sum(reason == ""))
     return InstantaneousCb(sets=table, pairs=pairs, counts=counts, object_id=object_id)
 

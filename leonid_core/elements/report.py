@@ -19,7 +19,9 @@ class QuarantineEntry:
 
     ``code`` is one of: ``length``, ``line_number``, ``checksum``, ``field_format``,
     ``catalog_mismatch``, ``range``, ``sgp4_error``, ``orphan_line``, ``missing_field``,
-    ``omm_mismatch``, ``object_mismatch``, ``parse_error``.
+    ``omm_mismatch``, ``object_mismatch``, ``parse_error`` (element sets); the other parsers
+    use the same entry with their own codes (``msfc_*``, space weather ``sw_format``,
+    ``sw_range``, ``sw_date``, ``sw_conflict``; README "Quarantine codes").
     """
 
     source: str

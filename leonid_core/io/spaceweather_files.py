@@ -10,8 +10,10 @@ Cache directory: ``$LEONID_CACHE/spaceweather`` if ``LEONID_CACHE`` is set, else
 
 A download is written to a temporary file in the cache directory, parsed with
 :func:`~leonid_core.spaceweather.celestrak_format.parse_space_weather`, and only then moved over the cached copy
-with :func:`os.replace` (atomic on POSIX and Windows); a download that fails or does not parse
-leaves the previous cached copy untouched.
+with :func:`os.replace` (atomic on POSIX and Windows); a download that fails, does not parse, or
+parses with a quarantined row or a missing day (e.g. truncated mid-line) leaves the previous
+cached copy untouched. (A local or packaged file with damaged rows is still used: its damage
+costs those days only.)
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ __all__ = [
     "space_weather_file",
     "latest_history",
     "packaged_space_weather_files",
+    "space_weather_rows",
 ]
 
 log = logging.getLogger(__name__)
@@ -95,6 +98,12 @@ def download_space_weather(
             history = parse_space_weather(tmp)
         except ValueError as exc:
             raise ValueError(f"downloaded {url} does not parse as a space-weather file: {exc}") from exc
+        rep, n_gap = history.report, int(history.missing_dates.size)
+        if rep.n_quarantined or n_gap:  # a damaged or truncated download never replaces the cache
+            first = rep.quarantine[0] if rep.quarantine else next(iter(history.gaps.items()))
+            raise ValueError(f"downloaded {url} does not parse cleanly as a space-weather file: "
+                             f"{rep.n_quarantined} rows quarantined, {n_gap} days without a usable row "
+                             f"(first: {first}); the cached copy is kept")
     log.info(
         "space weather: %s saved to %s (observed to %s)", url, target, history.last_observed_date
     )
@@ -142,6 +151,16 @@ def latest_history(path=None, *, prefer_download: bool = False, cache_dir=None) 
     if prefer_download:
         download_space_weather(cache_dir=cache_dir)
     return load_space_weather(space_weather_file(path, cache_dir))
+
+
+def space_weather_rows(path) -> dict:
+    """A space-weather file's row accounting (JSON-ready, e.g. for summary.json): ``n_read =
+    n_ok + n_duplicates + n_quarantined + n_skipped_other`` (monthly rows), the quarantine by
+    code and its first 20 entries (file, line, code, reason), the parser's notes, and
+    ``missing_days``: the days without a usable row."""
+    h = load_space_weather(path)
+    rows = h.report.to_dict(max_entries=20) if h.report is not None else {}
+    return {**rows, "missing_days": [str(d) for d in h.missing_dates]}
 
 
 # ----------------------------------------------------------------------------------------

@@ -5,13 +5,18 @@
 :mod:`leonid_core.io.spaceweather_files`); :class:`HistoricalSpaceWeather` turns one into
 NRLMSISE-00 drivers. Nothing here reads a file: callers pass the history in.
 
+Gaps: a day whose row is missing or was quarantined by the parser is kept in the consecutive
+daily grid with ``valid`` False and NaN values (``SpaceWeatherHistory.gaps`` says why). The
+NRLMSISE-00 source never reads such a day: a query that needs one raises
+:class:`SpaceWeatherGapError` naming the date -- never a NaN density, never a quiet-sun value.
+
 Units: F10.7 in solar flux units (sfu, 1e-22 W m^-2 Hz^-1); ap and Ap in the dimensionless
 ap-unit scale (~2 nT). Days are UTC calendar days.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,9 +25,12 @@ from leonid_core.timeutil import mjd_to_iso
 
 __all__ = [
     "SpaceWeatherHistory",
+    "SpaceWeatherReport",
     "HistoricalSpaceWeather",
     "SpaceWeatherCoverageError",
+    "SpaceWeatherGapError",
     "FLARE_BURST_SFU",
+    "MIN_F107A_DAYS",
 ]
 
 MJD_OF_UNIX_EPOCH = 40587  # MJD of 1970-01-01 (numpy datetime64 day 0)
@@ -30,6 +38,53 @@ MJD_OF_UNIX_EPOCH = 40587  # MJD of 1970-01-01 (numpy datetime64 day 0)
 #: Observed daily F10.7 above this [sfu] is treated as flare-contaminated by
 #: :class:`HistoricalSpaceWeather` (the threshold pymsis uses; see there).
 FLARE_BURST_SFU = 400.0
+
+#: The 81-day centred F10.7 average of a day is the mean over the *available* days of its
+#: window when at least this many of the 81 are present; with fewer it is an error naming the
+#: window. 76 (up to 5 missing days): on the 1957-2026 observed record (24,923 windows,
+#: ``python bench/spaceweather_gaps.py``) 5 missing days move a window's mean by 0.2 % (median)
+#: / 1.2 % (99th percentile) when scattered and 0.4 % / 2.4 % as one block; 9 missing days in a
+#: block would move it by 4.1 % at the 99th percentile (11.6 % at most).
+MIN_F107A_DAYS = 76
+
+
+class SpaceWeatherGapError(SpaceWeatherCoverageError):
+    """A requested time needs a day that the space-weather file lacks (a missing or
+    quarantined row); the message names the date and why it is unusable."""
+
+
+@dataclass(frozen=True)
+class SpaceWeatherReport:
+    """What a parser did with a space-weather file's rows.
+
+    ``n_read = n_ok + n_duplicates + n_quarantined + n_skipped_other`` over the data rows:
+    ``n_ok`` daily rows kept, ``n_duplicates`` identical repeats of a kept row, ``n_quarantined``
+    rows rejected (``quarantine``: file, line, code, reason), ``n_skipped_other`` monthly rows
+    (not daily history). ``notes``: file-level remarks that cost no row (e.g. a
+    ``NUM_<SECTION>_POINTS`` count that disagrees with the section).
+    """
+
+    n_read: int = 0
+    n_ok: int = 0
+    n_duplicates: int = 0
+    n_quarantined: int = 0
+    n_skipped_other: int = 0
+    quarantine: tuple = ()
+    notes: tuple = ()
+
+    def reason_counts(self) -> dict[str, int]:
+        from collections import Counter
+
+        return dict(Counter(e.code for e in self.quarantine).most_common())
+
+    def to_dict(self, max_entries: int | None = 50) -> dict:
+        from dataclasses import asdict
+
+        q = self.quarantine if max_entries is None else self.quarantine[:max_entries]
+        return {"n_read": self.n_read, "n_ok": self.n_ok, "n_duplicates": self.n_duplicates,
+                "n_quarantined": self.n_quarantined, "n_skipped_other": self.n_skipped_other,
+                "quarantine_by_code": self.reason_counts(), "quarantine": [asdict(e) for e in q],
+                "quarantine_truncated": len(q) < len(self.quarantine), "notes": list(self.notes)}
 
 
 # ----------------------------------------------------------------------------------------
@@ -39,7 +94,7 @@ FLARE_BURST_SFU = 400.0
 
 @dataclass(frozen=True, eq=False)
 class SpaceWeatherHistory:
-    """Daily space-weather records, one row per consecutive UTC day (no gaps).
+    """Daily space-weather records, one row per consecutive UTC day.
 
     Fields (``ndays`` rows):
 
@@ -53,6 +108,11 @@ class SpaceWeatherHistory:
     * ``observed`` -- True for observed rows, False for daily-predicted rows; observed rows
       always precede predicted ones.
     * ``source`` -- file path, layout, observed span and what was excluded.
+    * ``valid`` -- False for a day without a usable row (missing from the file or quarantined),
+      and for any day whose F10.7, Ap or ap is not finite; its values are NaN. Default: every
+      day with finite drivers.
+    * ``gaps`` -- ``{"YYYY-MM-DD": why}`` for every invalid day (file, lines, quarantine reason).
+    * ``report`` -- the parser's :class:`SpaceWeatherReport` (None for histories built in code).
 
     Arrays are read-only (histories are cached and shared).
     """
@@ -67,6 +127,9 @@ class SpaceWeatherHistory:
     ap_3h: np.ndarray
     observed: np.ndarray
     source: str
+    valid: np.ndarray | None = None
+    gaps: dict = field(default_factory=dict)
+    report: SpaceWeatherReport | None = None
 
     def __post_init__(self) -> None:
         dates = np.asarray(self.dates, dtype="datetime64[D]")
@@ -97,6 +160,22 @@ class SpaceWeatherHistory:
         if np.any(np.diff(observed.astype(np.int8)) > 0):
             raise ValueError(f"{self.source}: observed rows must precede all predicted rows")
         fields["observed"] = observed
+        valid = np.ones(n, bool) if self.valid is None else np.asarray(self.valid, dtype=bool)
+        if valid.shape != (n,):
+            raise ValueError(f"{self.source}: valid has shape {valid.shape}, expected ({n},)")
+        # a day whose drivers are not all finite is unusable whatever it is marked
+        gaps = dict(self.gaps)
+        drivers_ok = np.isfinite(fields["f107_obs"]) & np.isfinite(fields["ap_daily"]) & np.isfinite(ap_3h).all(axis=1)
+        for d in dates[valid & ~drivers_ok]:
+            gaps.setdefault(str(d), "non-finite F10.7 or ap value")
+        valid = valid & drivers_ok
+        values = ("f107_obs", "f107_adj", "f107_obs_ctr81", "f107_obs_lst81", "ap_daily")
+        for k in values:  # an unusable day holds no number anyone could read by mistake
+            fields[k] = np.where(valid, fields[k], np.nan)
+        fields["ap_3h"] = np.where(valid[:, None], ap_3h, np.nan)
+        fields["valid"] = valid
+        gaps = {str(d): gaps.get(str(d), "no usable row") for d in dates[~valid]}
+        object.__setattr__(self, "gaps", gaps)
         for name, arr in fields.items():
             arr = np.array(arr, copy=True)
             arr.setflags(write=False)
@@ -112,6 +191,15 @@ class SpaceWeatherHistory:
     def mjd(self) -> np.ndarray:
         """MJD (float) of 00:00 UTC of each row's day."""
         return self.mjd0 + np.arange(self.ndays, dtype=float)
+
+    @property
+    def missing_dates(self) -> np.ndarray:
+        """Days (datetime64[D]) without a usable row (see ``gaps`` for why)."""
+        return self.dates[~self.valid]
+
+    def gap_reason(self, day) -> str:
+        """Why ``day`` is unusable (KeyError-free: '' for a valid or uncovered day)."""
+        return self.gaps.get(str(np.datetime64(day, "D")), "")
 
     @property
     def n_observed(self) -> int:
@@ -144,6 +232,8 @@ class SpaceWeatherHistory:
             ap_3h=self.ap_3h[:n],
             observed=self.observed[:n],
             source=f"{self.source} [observed rows only]",
+            valid=self.valid[:n],
+            gaps={d: r for d, r in self.gaps.items() if np.datetime64(d, "D") <= self.dates[n - 1]},
         )
 
     def index_of(self, day) -> int:
@@ -179,16 +269,30 @@ class HistoricalSpaceWeather:
       [sfu], **recomputed** from the daily observed values rather than taken from the file's
       Ctr81 column: CelesTrak's column equals this mean to its 0.1 sfu rounding, but the
       AGI/CSSI file's column deviates by up to ~3 sfu in 2025-26 and both files fill the last
-      40 observed days' windows with predictions.
+      40 observed days' windows with predictions. Each window is summed on its own (81 values
+      in a fixed order), so a day's f107a depends on its window's values only.
     * ``ap`` (7,): [0] daily Ap of day D; [1] ap of interval k; [2], [3], [4] ap of intervals
       k-1, k-2, k-3 (3, 6, 9 h before); [5] mean of ap over intervals k-11 .. k-4 (the eight
       from 12 to 33 h before); [6] mean over k-19 .. k-12 (36 to 57 h before). Built on the
       flattened 3-hourly series with cumulative sums (the NRLMSISE-00 definition, identical to
       pymsis ``utils.get_f107_ap``).
 
+    Gaps (days with ``history.valid`` False: missing or quarantined rows), the rule at each input:
+
+    * ``f107``: day D-1 must be valid;
+    * ``f107a``: the mean over the valid days of D-40 .. D+40 when at least
+      :data:`MIN_F107A_DAYS` (76) of the 81 are valid, else unusable (the error names the window);
+    * ``ap``: every one of the 20 3-hour intervals k-19 .. k (57 h back) and the daily Ap of
+      day D must lie on valid days -- NRLMSISE-00's ap history is never filled in.
+
+    A time that needs an unusable input raises :class:`SpaceWeatherGapError` naming the date,
+    which input needed it and why the day is unusable (the file, line and quarantine reason).
+    :meth:`usable` / :meth:`unusable_between` tell callers in advance (e.g. the C_B estimator
+    rejects the TLE pairs whose interval touches a gap instead of failing the object).
+
     Flare-burst rule: an observed daily F10.7 above ``flare_burst_sfu`` (default 400 sfu, the
     threshold pymsis uses) is a flare-contaminated measurement, not an EUV level; it is
-    replaced, before both f107 and f107a are formed, by the previous uncontaminated day's
+    replaced, before both f107 and f107a are formed, by the previous valid uncontaminated day's
     value (the correction AGI/CSSI applied to the same days in its file; CelesTrak's files keep
     the raw values, e.g. 938.6 sfu on 2011-03-07). The count is in ``description``.
     ``flare_burst_sfu=None`` disables it.
@@ -229,41 +333,63 @@ class HistoricalSpaceWeather:
         self.history = h
         self.observed_only = bool(observed_only)
         self.flare_burst_sfu = flare_burst_sfu
+        valid = np.asarray(h.valid, dtype=bool)
+        self._valid = valid
+        self._has_gaps = not bool(valid.all())
 
-        f107 = np.array(h.f107_obs, dtype=float)
+        f107 = np.where(valid, np.asarray(h.f107_obs, dtype=float), 0.0)  # 0: never read (masked)
         if flare_burst_sfu is not None:
-            burst = f107 > float(flare_burst_sfu)
-            if burst[0]:
+            burst = valid & (f107 > float(flare_burst_sfu))
+            first = int(np.argmax(valid))
+            if burst[first]:
                 raise ValueError(
-                    f"{h.source}: first day {h.dates[0]} exceeds the flare-burst threshold "
+                    f"{h.source}: first day {h.dates[first]} exceeds the flare-burst threshold "
                     f"{flare_burst_sfu} sfu and has no previous day to replace it"
                 )
-            keep = np.where(burst, 0, np.arange(n))
-            f107 = f107[np.maximum.accumulate(keep)]
+            keep = np.where(burst | ~valid, 0, np.arange(n))
+            keep[:first + 1] = first
+            f107 = np.where(valid, f107[np.maximum.accumulate(keep)], 0.0)
             self.flare_burst_dates = h.dates[burst]
         else:
             self.flare_burst_dates = h.dates[:0]
-        self.f107_clean = f107
+        self.f107_clean = np.where(valid, f107, np.nan)
         self.f107_clean.setflags(write=False)
 
-        cs = np.concatenate([[0.0], np.cumsum(f107)])
         w = 2 * _HALF_WINDOW_DAYS + 1
+        m = n - w + 1
+        total = np.zeros(m)
+        count = np.zeros(m)
+        vf = valid.astype(float)
+        for j in range(w):  # each window summed on its own, in a fixed order
+            total += f107[j:j + m]
+            count += vf[j:j + m]
         f107a = np.full(n, np.nan)
-        f107a[_HALF_WINDOW_DAYS : n - _HALF_WINDOW_DAYS] = (cs[w:] - cs[:-w]) / w
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f107a[_HALF_WINDOW_DAYS:n - _HALF_WINDOW_DAYS] = np.where(count >= MIN_F107A_DAYS, total / count, np.nan)
         self._f107a = f107a
-        self._f107_prev = np.concatenate([[np.nan], f107[:-1]])
+        self._f107a_count = np.concatenate([np.zeros(_HALF_WINDOW_DAYS), count, np.zeros(_HALF_WINDOW_DAYS)])
+        self._f107_prev = np.concatenate([[np.nan], np.where(valid, f107, np.nan)[:-1]])
         # The 7-element ap array for every 3-hour interval k of the history, from the flattened
         # 3-hourly series and its cumulative sum (rows k < 19 lack the 57 h look-back: NaN;
-        # they are never reached because coverage starts at day 40).
-        ap3 = np.asarray(h.ap_3h, dtype=float).ravel()
+        # they are never reached because coverage starts at day 40). Unusable days count 0 in
+        # the sums (exact for the integer ap) and make every interval that reaches them unusable.
+        ap3 = np.where(valid[:, None], np.asarray(h.ap_3h, dtype=float), 0.0).ravel()
         cs = np.concatenate([[0.0], np.cumsum(ap3)])  # cs[j] = sum(ap3[:j]), exact for integers
         k = np.arange(19, ap3.size)
         table = np.full((ap3.size, 7), np.nan)
-        table[k, 0] = np.asarray(h.ap_daily, dtype=float)[k >> 3]
+        table[k, 0] = np.where(valid, np.asarray(h.ap_daily, dtype=float), 0.0)[k >> 3]
         for lag in range(4):
             table[k, 1 + lag] = ap3[k - lag]
         table[k, 5] = (cs[k - 3] - cs[k - 11]) / 8.0  # intervals k-11 .. k-4
         table[k, 6] = (cs[k - 11] - cs[k - 19]) / 8.0  # intervals k-19 .. k-12
+        # usable[k]: every input of interval k exists (f107 of D-1, f107a of D, ap of k-19 .. k)
+        bad3 = np.concatenate([[0], np.cumsum(np.repeat(~valid, 8))])
+        ap_ok = np.zeros(ap3.size, bool)
+        ap_ok[k] = bad3[k + 1] - bad3[k - 19] == 0
+        day = np.arange(ap3.size) >> 3
+        self._usable = ap_ok & np.isfinite(self._f107_prev[day]) & np.isfinite(f107a[day])
+        self._usable_cs = np.concatenate([[0], np.cumsum(~self._usable)])
+        table[~self._usable] = np.nan
         self._ap_table = table
         self._mjd0 = float(h.mjd0)
         rows = "observed" if observed_only else "daily"
@@ -287,21 +413,76 @@ class HistoricalSpaceWeather:
             if self.flare_burst_sfu is not None
             else "; no flare-burst correction"
         )
+        gaps = self.history.missing_dates
+        gap = (f"; {gaps.size} day(s) without a usable row ({', '.join(str(d) for d in gaps[:5])}"
+               f"{', ...' if gaps.size > 5 else ''}): times that need them are errors" if gaps.size else "")
         return (
             f"historical space weather from {self.history.source} ({rows}); NRLMSISE-00 inputs "
-            f"cover {mjd_to_iso(lo)} .. {mjd_to_iso(hi)} (exclusive){flare}"
+            f"cover {mjd_to_iso(lo)} .. {mjd_to_iso(hi)} (exclusive){flare}{gap}"
         )
+
+    def _interval(self, t: np.ndarray) -> np.ndarray:
+        k = np.floor((t - self._mjd0) * 8.0 + _BOUNDARY_EPS).astype(np.int64)
+        return np.minimum(k, self._kmax)
+
+    def usable(self, mjd_utc) -> np.ndarray:
+        """True where :meth:`msis_inputs` can answer (inside coverage, no gap needed)."""
+        t = np.asarray(mjd_utc, dtype=float)
+        lo, hi = self.coverage_mjd
+        inside = (t >= lo) & (t < hi)
+        out = np.zeros(t.shape, bool)
+        out[inside] = self._usable[self._interval(t[inside])]
+        return out
+
+    def unusable_between(self, t1_mjd, t2_mjd) -> np.ndarray:
+        """True for each interval [t1, t2] (UTC MJD, inside coverage) that contains a time
+        whose inputs need an unusable day (vectorised; False everywhere without gaps)."""
+        t1 = np.asarray(t1_mjd, dtype=float)
+        t2 = np.asarray(t2_mjd, dtype=float)
+        if not self._has_gaps:
+            return np.zeros(np.broadcast(t1, t2).shape, bool)
+        lo, hi = self.coverage_mjd
+        k1 = self._interval(np.clip(t1, lo, hi))
+        k2 = self._interval(np.clip(t2, lo, hi))
+        return self._usable_cs[np.maximum(k1, k2) + 1] - self._usable_cs[np.minimum(k1, k2)] > 0
+
+    def _gap_error(self, t: float, k: int) -> SpaceWeatherGapError:
+        h = self.history
+        d = k >> 3
+        day = h.dates[d]
+
+        def why(i):
+            return f"{h.dates[i]}: {h.gap_reason(h.dates[i])}"
+
+        if not np.isfinite(self._f107_prev[d]):
+            need = f"the previous day's F10.7 ({why(d - 1)})"
+        elif not np.isfinite(self._f107a[d]):
+            lo, hi = d - _HALF_WINDOW_DAYS, d + _HALF_WINDOW_DAYS
+            miss = [str(x) for x in h.dates[lo:hi + 1][~self._valid[lo:hi + 1]]]
+            need = (f"the 81-day F10.7 window {h.dates[lo]} .. {h.dates[hi]}, which has "
+                    f"{int(self._f107a_count[d])} of 81 days (at least {MIN_F107A_DAYS} needed; missing "
+                    f"{', '.join(miss[:6])}{', ...' if len(miss) > 6 else ''}; {why(lo + int(np.argmin(self._valid[lo:hi + 1])))})")
+        else:
+            first = int(np.argmin(self._valid[max(0, (k - 19) >> 3):d + 1])) + max(0, (k - 19) >> 3)
+            need = f"the ap history of the last 57 h ({why(first)})"
+        return SpaceWeatherGapError(
+            f"{self._what}: no usable space weather for {mjd_to_iso(t)} (day {day}): it needs {need}")
 
     def msis_inputs(self, mjd_utc, case=None) -> MsisInputs:
         """NRLMSISE-00 inputs at UTC MJD times of any shape S (see class docstring).
 
         Returns f107 [sfu] (S), f107a [sfu] (S), ap (S + (7,)). Vectorised; raises
-        SpaceWeatherCoverageError for any time outside ``coverage_mjd``.
+        SpaceWeatherCoverageError for any time outside ``coverage_mjd`` and
+        SpaceWeatherGapError for a time that needs a missing or quarantined day.
         """
         t = np.asarray(mjd_utc, dtype=float)
         check_coverage(t, self.coverage_mjd, self._what)
-        k = np.floor((t - self._mjd0) * 8.0 + _BOUNDARY_EPS).astype(np.int64)
-        k = np.minimum(k, self._kmax)
+        k = self._interval(t)
+        if self._has_gaps:
+            ok = self._usable[k]
+            if not ok.all():
+                i = np.flatnonzero(~ok.ravel())[0]
+                raise self._gap_error(float(t.ravel()[i]), int(k.ravel()[i]))
         d = k >> 3
         return MsisInputs(
             f107=self._f107_prev[d],

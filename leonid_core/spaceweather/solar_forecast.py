@@ -89,6 +89,7 @@ from leonid_core.spaceweather.climatology import (
     smooth13,
 )
 from leonid_core.spaceweather.source import MsisInputs, SpaceWeatherCoverageError, check_coverage
+from leonid_core.spaceweather.history import MIN_F107A_DAYS
 from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso, to_mjd
 
 Z95 = 1.6448536269514722  # standard normal 95th percentile
@@ -129,7 +130,9 @@ def observed_state(history, start_mjd: float, max_gap_days: float = 5.0, window_
 
     Uses only days flagged observed whose end (day + 1) is <= ``start_mjd``. Raises
     SpaceWeatherCoverageError if the last such day ends more than ``max_gap_days``
-    before the start or if any of the last ``window_days`` days is missing.
+    before the start or if more than ``81 - MIN_F107A_DAYS`` (5) of the last ``window_days``
+    days are missing (the 81-day means are over the available days, as in
+    :class:`~leonid_core.spaceweather.history.HistoricalSpaceWeather`).
     """
     dates = np.asarray(history.dates, dtype="datetime64[D]")
     day_end = datetime64_to_mjd(dates + 1)
@@ -156,22 +159,30 @@ def observed_state(history, start_mjd: float, max_gap_days: float = 5.0, window_
             f"{start_mjd - t_obs:.1f} days before the start {mjd_to_iso(start_mjd)} (max {max_gap_days} days)"
         )
     lo = last - window_days + 1
-    if lo < 0 or not np.all(obs[lo:last + 1]):
+    # the 81-day means over the available days, as HistoricalSpaceWeather's f107a: at most
+    # 81 - MIN_F107A_DAYS days of the window may be missing (gaps: missing or quarantined rows)
+    need = max(1, window_days - (81 - MIN_F107A_DAYS))
+    if lo < 0 or int(np.count_nonzero(obs[lo:last + 1])) < need:
+        miss = [str(d) for d in dates[max(lo, 0):last + 1][~obs[max(lo, 0):last + 1]]]
+        why = (f"the history starts {str(dates[0])}" if lo < 0 else
+               f"{len(miss)} day(s) without a usable observed row ({', '.join(miss[:6])}"
+               f"{', ...' if len(miss) > 6 else ''}; at most {window_days - need} allowed)")
         raise SpaceWeatherCoverageError(
-            f"forecast space weather: the {window_days} days ending {str(dates[last])} are not all observed "
-            f"in {history.source}"
+            f"forecast space weather: the {window_days} days ending {str(dates[last])} in {history.source} "
+            f"are not observed enough: {why}"
         )
     f_obs, n_burst = replace_flare_bursts(f[obs])
     f = f.copy()
     f[obs] = f_obs
+    win = np.arange(lo, last + 1)[obs[lo:last + 1]]
     mm = monthly_means(dates[obs], f_obs)
     months, smoothed = smooth13(mm.months, mm.mean_sfu)
     clim = build_climatology(months, smoothed, built_through_mjd=t_obs) if build_clim else None
     return ObservedState(
         n_flare_bursts=n_burst,
         t_obs_mjd=t_obs,
-        f107_81d_sfu=float(np.mean(f[lo:last + 1])),
-        ap_81d=float(np.mean(ap[lo:last + 1])),
+        f107_81d_sfu=float(np.mean(f[win])),
+        ap_81d=float(np.mean(ap[win])),
         smoothed_months=months,
         smoothed_sfu=smoothed,
         climatology=clim,
