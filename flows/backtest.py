@@ -1,7 +1,7 @@
 """The backtest flow: scenarios x dispersion sweeps over a histories directory, incrementally.
 
 ingest -> cb (set-up) -> for each scenario and dispersion: propagate -> score, then the run's
-outputs (OUTDIR: predictions.parquet, scores.parquet, summary.json, figures, table2.md).
+outputs (OUTDIR: predictions.parquet, scores.parquet, summary.json, exclusions.csv, figures, table2.md).
 Every stage step is a cached artefact, so changing the dispersion recomputes only
 propagation and scoring, and adding an object computes only that object. What is reported
 (chosen d, Table 2, the lookback study, the example object, the summary) is decided by
@@ -29,6 +29,7 @@ from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
 from leonid_core.errors import UsageError
 from leonid_core.spaceweather.forecast_methods import METHOD_CHOICES, resolve_method
 from leonid_core.store.steps import RunCounter
+from leonid_core.io.spaceweather_files import space_weather_rows
 from tasks import backtest_tasks as bt
 from tasks import report_tasks as rep
 from tasks.cb_comparison_tasks import comparison_table2, run_name, write_cb_comparisons
@@ -83,6 +84,8 @@ def check_parameters(histories: str, scenarios, dispersions, cases: int, predict
     return names
 
 
+
+
 def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), dispersions=(),
              cases: int = S.DEFAULT_CASES, predictive_cases: int = S.DEFAULT_PREDICTIVE_CASES,
              lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
@@ -117,6 +120,11 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
                          description="Where this backtest run writes its outputs")
     counter = RunCounter(S.STAGES)
     sw_params = bt.space_weather_params(space_weather_file or None)
+    sw_rows = space_weather_rows(sw_params["space_weather_file"])
+    if sw_rows["n_quarantined"] or sw_rows["missing_days"]:
+        log.warning("backtest: space weather %s: %d rows quarantined, %d days without a usable row (%s); "
+                    "objects whose runs need them are excluded naming the day", sw_params["space_weather_file"],
+                    sw_rows["n_quarantined"], len(sw_rows["missing_days"]), ", ".join(sw_rows["missing_days"][:5]))
     ingested = stages.ingest_stage(executor, store, counter, hist_dir, list(norad_ids) or None)
     cb_keys = stages.cb_stage(executor, store, counter, ingested, lead_days, sw_params)
     log.info("backtest: %d objects ingested, %d set up", len(ingested), len(cb_keys))
@@ -184,12 +192,13 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
         parameters=parameters, counts=counter.summary(), per_scenario=per, objects=outputs["objects"],
         n_ingested=len(ingested), n_set_up=len(cb_keys), study=study, space_weather=sw_params,
         runtime_s=time.perf_counter() - t0, table2=table2,
-        extra={"cb_source": parameters["cb_source"], "discos": discos_summary,
+        extra={"cb_source": parameters["cb_source"], "discos": discos_summary, "space_weather_rows": sw_rows,
                "solar_forecast": parameters["solar_forecast"], "cb_method": cb_method,
                "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
                "test_set": test_set},
         paths={"histories": hist_dir, "artefacts": str(store.url), "out": out})
     rep.summary_json(Path(out) / "summary.json", summary)
+    rep.exclusions_csv(Path(out) / rep.EXCLUSIONS_FILE, summary["excluded"])
     if executor.uses_prefect:
         _publish(counter, summary, per, Path(out))
     if not per:

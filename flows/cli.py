@@ -9,10 +9,14 @@ Errors (validated before any server, cluster or stage starts where possible): on
   :class:`leonid_core.errors.UsageError`);
 * exit status 1 -- data errors: a :class:`leonid_core.errors.LeonidError` (or a
   ``ValueError`` / ``OSError`` from the libraries) while reading inputs or computing;
+* exit status 4 -- completed with exclusions: N of the run's M objects could not be
+  processed (each listed with its stage and reason; the command prints
+  ``N of M objects excluded (see OUT/exclusions.csv)``): backtest, forecast, ingest, stage;
 * exit status 130 -- interrupted (Ctrl-C).
 
 No traceback is printed unless ``--debug`` is given (before or after the subcommand).
-Commands may define further statuses (``leonid cb``: 3 = not converged).
+Commands may define further statuses (``leonid cb``: 3 = not converged; ``leonid trigger
+--wait``: 3 = not finished). All of them: :mod:`flows.commands._exit`.
 """
 
 from __future__ import annotations
@@ -23,10 +27,7 @@ import pkgutil
 import sys
 
 from flows import commands
-
-EXIT_USAGE = 2
-EXIT_DATA = 1
-EXIT_INTERRUPTED = 130
+from flows.commands._exit import EXIT_DATA, EXIT_EXCLUDED, EXIT_INTERRUPTED, EXIT_USAGE  # noqa: F401
 
 
 class LeonidArgumentParser(argparse.ArgumentParser):

@@ -75,6 +75,9 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     summary = {"at": mjd_to_iso(at_mjd), "at_mjd": at_mjd, "histories": str(histories), "n_objects": len(ingested),
                "cb_source": cb_source, "discos": discos_summary, "notes": notes, "forecasts": forecasts,
                **counter.summary()}
+    # M of "N of M objects excluded": the objects asked for (ingested + those whose ingest failed)
+    summary["n_objects_total"] = len(ingested) + len({e["item"] for e in summary.get("excluded", [])
+                                                      if e.get("stage") == "ingest"})
     if not forecasts:
         summary["message"] = no_forecast_message(summary)
     if out:
@@ -128,6 +131,10 @@ def write_forecast_report(store, out: Path, summary: dict, results) -> dict:
         plot_deorbit_distributions(rows, summary["at_mjd"], out / FIGURE)
         report["figure"] = FIGURE
     summary_json(out / "forecast.json", summary | {"report": report})
+    from tasks.report_tasks import EXCLUSIONS_FILE, exclusions_csv
+
+    exclusions_csv(out / EXCLUSIONS_FILE, summary.get("excluded", []))
+    report["exclusions"] = str(out / EXCLUSIONS_FILE)
     atomic_write_text(out / "forecast.md", forecast_markdown(summary, report.get("figure")))
     return report
 

@@ -2,8 +2,8 @@
 
 Thin: every number comes from the score / propagate artefacts (leonid_core.backtest.report
 computed them, leonid_core.backtest.run_report decides what is reported); this module
-gathers them into ``predictions.parquet``, ``scores.parquet``, ``table2.md``, ``summary.json``
-and the figures.
+gathers them into ``predictions.parquet``, ``scores.parquet``, ``table2.md``, ``summary.json``,
+``exclusions.csv`` and the figures.
 """
 
 from __future__ import annotations
@@ -143,6 +143,23 @@ def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str,
         title=(f"NORAD {setup.norad_id}, {scenario}, d = {100 * dispersion:.0f} %: C_B {p.cb.cb_m2_per_kg:.4f} m²/kg, "
                f"truth {mjd_to_iso(setup.truth_mjd)[:10]}, nominal error {err[0]:+.1f} d"),
     )
+
+
+EXCLUSIONS_FILE = "exclusions.csv"
+
+
+def exclusions_csv(path: Path, excluded) -> Path:
+    """The run's exclusions as CSV (``norad_id,stage,reason``; a header only when there are
+    none), atomically. ``excluded``: records with ``norad_id`` (or ``item``), ``stage``, ``reason``."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["norad_id", "stage", "reason"])
+    for e in excluded:
+        w.writerow([e.get("norad_id", e.get("item")), e.get("stage", ""), " ".join(str(e.get("reason", "")).split())])
+    return atomic_write_text(Path(path), buf.getvalue())
 
 
 def summary_json(path: Path, summary: dict) -> None:

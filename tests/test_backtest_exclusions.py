@@ -126,7 +126,10 @@ def test_backtest_with_no_scorable_object_exits_1_with_a_clear_message(tmp_path,
     assert summary["n_excluded"] == 1 and summary["excluded"][0]["norad_id"] == BAD
 
 
-def test_exit_status_is_0_when_objects_were_scored():
+def test_exit_status_is_4_when_objects_were_scored_with_exclusions(capsys):
     from flows.commands.backtest import backtest_exit_status
 
-    assert backtest_exit_status({"table2": [{"scenario": "historical"}], "excluded": [{"norad_id": 1}]}, "o") == 0
+    assert backtest_exit_status({"table2": [{"scenario": "historical"}], "excluded": [{"norad_id": 1}],
+                                 "n_objects_total": 3}, "o") == 4
+    assert capsys.readouterr().out == "1 of 3 objects excluded (see o/exclusions.csv)\n"
+    assert backtest_exit_status({"table2": [{"scenario": "historical"}], "excluded": []}, "o") == 0

@@ -171,3 +171,15 @@ def test_help_of_every_command_renders_without_importing_prefect(capsys):
             "    pass\nprint('prefect' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().endswith("False")
+
+
+@pytest.mark.parametrize("cmd", [["backtest", "--out", "OUT", "--cb-source", "discos"],
+                                 ["backtest", "--out", "OUT", "--compare-cb-sources"],
+                                 ["forecast", "--cb-source", "discos"]])
+def test_damaged_discos_table_is_a_data_error_before_anything_runs(capsys, tmp_path, cmd):
+    """A damaged --discos parquet failed only after the ingest and set-up stages (measured by
+    hand: 49 s): it is read before anything starts, one line naming the file, exit 1."""
+    bad = tmp_path / "discos.parquet"
+    bad.write_bytes(b"PAR1" + bytes(range(256)) * 8)
+    argv = [str(tmp_path / "out") if a == "OUT" else a for a in cmd] + ["--discos", str(bad)]
+    _fails(capsys, argv, 1, str(bad), "not a readable DISCOS table")

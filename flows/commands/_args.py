@@ -244,3 +244,12 @@ def check_norad_ids_in_index(histories: str, ids: list[int] | None, flag: str = 
     if missing:
         raise UsageError(f"{flag}: {', '.join(map(str, missing))} not in {path} "
                          f"({len(known)} objects listed there)")
+
+
+def check_discos_table(path) -> None:
+    """Read a ``--discos`` table once before any server, cluster or stage starts: a damaged or
+    wrong file is one data error naming it (exit 1) instead of failing after the set-up stage."""
+    if path:
+        from leonid_core.catalog.discos import load_discos_cb
+
+        load_discos_cb(path)

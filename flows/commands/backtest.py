@@ -82,6 +82,10 @@ def validate(args) -> None:
         raise UsageError("--lookback-study needs a --dispersion sweep (e.g. 0.1,0.2,0.3,0.4): each window is "
                          "reported at its CvM-optimal d")
     check_norad_ids_in_index(args.histories or str(embedded_sample_dir()), args.norad_ids)
+    if args.cb_source == "discos" or args.compare_cb_sources:
+        from flows.commands._args import check_discos_table
+
+        check_discos_table(args.discos)
 
 
 def flow_parameters(args) -> dict:
@@ -101,6 +105,7 @@ def flow_parameters(args) -> dict:
 
 def run(args) -> int:
     import json
+    import sys
 
     from flows.runtime import configure_prefect_env, run_flow
 
@@ -118,20 +123,24 @@ def run(args) -> int:
         print(json.dumps(summary, indent=2, default=str))
     else:
         print_table(summary)
-    return backtest_exit_status(summary, summary["out"])
+    return backtest_exit_status(summary, summary["out"], stream=sys.stderr if args.json else sys.stdout)
 
 
-def backtest_exit_status(summary: dict, out: str) -> int:
-    """0 when objects were scored (exclusions are listed in the summary and the table's
-    ``excluded:`` line); 1 with a one-line error when no object could be scored."""
+def backtest_exit_status(summary: dict, out: str, *, stream=None) -> int:
+    """1 with a one-line error when no object could be scored; 4 when objects were scored but
+    some were excluded (the line ``N of M objects excluded (see OUT/exclusions.csv)``; written
+    to ``stream``: stdout after the table, stderr with --json); else 0."""
     import sys
 
-    if summary.get("table2"):
-        return 0
-    print(f"leonid backtest: error: no object could be scored ({summary.get('n_objects_ingested', 0)} ingested, "
-          f"{summary.get('n_objects_set_up', 0)} set up, {len(summary.get('excluded') or [])} excluded; "
-          f"reasons in {Path(out) / 'summary.json'})", file=sys.stderr)
-    return 1
+    from flows.commands._exit import EXIT_DATA, exclusions_status
+
+    if not summary.get("table2"):
+        print(f"leonid backtest: error: no object could be scored ({summary.get('n_objects_ingested', 0)} ingested, "
+              f"{summary.get('n_objects_set_up', 0)} set up, {len(summary.get('excluded') or [])} excluded; "
+              f"reasons in {Path(out) / 'exclusions.csv'})", file=sys.stderr)
+        return EXIT_DATA
+    return exclusions_status(summary.get("excluded") or [], int(summary.get("n_objects_total") or 0),
+                             str(Path(out) / "exclusions.csv"), stream=stream)
 
 
 def print_table(summary: dict) -> None:
@@ -159,6 +168,4 @@ def print_table(summary: dict) -> None:
               f"{c['median_crps_days_tle']:.1f} d (TLE) vs {c['median_crps_days_discos']:.1f} d (DISCOS): "
               f"ratio {c['ratio_median_crps']:.2f}")
     out = summary["out"]
-    if summary.get("excluded"):
-        print(f"excluded: {len(summary['excluded'])} (reasons in {Path(out) / 'summary.json'})")
     print(f"runtime {summary['runtime_s']:.1f} s; outputs in {out}")

@@ -68,6 +68,10 @@ def run(args) -> int:
 
     if args.cb_source == "discos" and not args.discos:
         raise UsageError("--cb-source discos needs --discos FILE (a DISCOS object table)")
+    if args.cb_source == "discos":
+        from flows.commands._args import check_discos_table
+
+        check_discos_table(args.discos)
     if args.watch_list:
         read_watch_list(args.watch_list)  # a bad watch-list fails here, before anything starts
     if args.histories:
@@ -92,9 +96,14 @@ def run(args) -> int:
         "norad_ids": params["norad_ids"] or [], "refresh": params["refresh"] or []}
     s = run_flow(forecast_flow, flow_params, impl=forecast_from_parameters, no_prefect=args.no_prefect,
                  runner=args.runner, dask_address=args.dask_address, n_workers=args.workers)
+    from flows.commands._exit import EXIT_DATA, exclusions_status
+
+    where = s["report"]["exclusions"] if s.get("report") else "the 'not forecast' lines" if not args.json else "the JSON's 'excluded'"
     if args.json:
         print(json.dumps(s, indent=2, default=str))
-        return 0 if s["forecasts"] else 1
+        if not s["forecasts"]:
+            return EXIT_DATA
+        return exclusions_status(s.get("excluded", []), s.get("n_objects_total", 0), where, stream=sys.stderr)
     for n in s.get("notes", []):
         print(f"note: {n}")
     if not s["forecasts"]:
@@ -128,4 +137,4 @@ def run(args) -> int:
         print(f"  ... and {len(excluded) - MAX_LISTED} more not forecast{where}")
     if s.get("report"):
         print(f"report: {s['report']['markdown']}")
-    return 0
+    return exclusions_status(excluded, s.get("n_objects_total", 0), where)

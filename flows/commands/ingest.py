@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 
 def register(subparsers) -> None:
@@ -69,10 +70,23 @@ def run(args) -> int:
         except argparse.ArgumentTypeError as exc:
             raise UsageError(f"--histories: {exc}") from None
     report = ingest_histories_dir(args.histories, args.out, strict=args.strict)
+    from pathlib import Path
+
+    from flows.commands._exit import EXIT_DATA, exclusions_status
+    from tasks.report_tasks import EXCLUSIONS_FILE, exclusions_csv
+
+    # an object whose history cannot be used is an exclusion (the store holds the others)
+    excluded = [{"norad_id": p.norad_id if p.norad_id is not None else p.source, "stage": "ingest",
+                 "reason": f"{p.source}: {p.reason}"} for p in report.object_problems]
+    where = exclusions_csv(Path(args.out) / EXCLUSIONS_FILE, excluded)
     if args.json:
         out = {"histories": str(args.histories), "store": str(args.out), **report.to_dict(max_entries=args.max_entries)}
         print(json.dumps(out, indent=2, default=str))
     else:
         print(f"histories: {args.histories}  ->  store: {args.out}")
         print(report.summary(max_entries=args.max_entries))
-    return 0 if report.n_ok > 0 else 1
+    if report.n_ok == 0:
+        print(f"leonid ingest: error: no valid element set in {args.histories} (see {where})", file=sys.stderr)
+        return EXIT_DATA
+    return exclusions_status(excluded, report.n_objects + len({e["norad_id"] for e in excluded}), str(where),
+                             stream=sys.stderr if args.json else sys.stdout)

@@ -73,4 +73,11 @@ def run(args) -> int:
     out = run_flow(fl, params, impl=impl, no_prefect=args.no_prefect, runner=args.runner,
                    dask_address=args.dask_address, n_workers=args.workers)
     print(json.dumps(out, indent=2, default=str))
-    return 0
+    import sys
+
+    from flows.commands._exit import exclusions_status
+
+    excluded = out.get("excluded", []) if isinstance(out, dict) else []
+    keys = out.get("keys", {}) if isinstance(out, dict) else {}
+    n_total = len(keys) + len({str(e.get("item")).split(":")[0] for e in excluded})
+    return exclusions_status(excluded, n_total, "the JSON's 'excluded'", stream=sys.stderr)

@@ -143,6 +143,10 @@ def run_summary(*, parameters: Mapping[str, Any], counts: Mapping[str, Any], per
         "table2": table2,
         "excluded": excluded,
         "n_excluded": len(excluded),
+        # N of M for the exclusions line: distinct objects excluded (any stage or scenario) of
+        # the objects the run started with (ingested + those whose ingest failed)
+        "n_objects_excluded": len({e["norad_id"] for e in excluded}),
+        "n_objects_total": int(n_ingested) + len({e["norad_id"] for e in excluded if e["stage"] == "ingest"}),
         "n_objects_ingested": int(n_ingested),
         "n_objects_set_up": int(n_set_up),
         "objects": dict(objects),
