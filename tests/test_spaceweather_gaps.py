@@ -218,3 +218,17 @@ def test_backtest_clear_of_the_damaged_day_is_identical_and_one_needing_it_is_an
     a = p_clean[p_clean["norad_id"] == 4814].reset_index(drop=True)
     pd.testing.assert_frame_equal(a, p_bad.reset_index(drop=True), check_exact=True)
     assert s_bad["stages"]["cb"]["computed"] == 2  # the damaged file is another input: nothing reused
+
+
+def test_drivers_known_at_a_start_keep_an_observed_gap_a_gap():
+    """The predictive set-up's drivers (observed to the start, the forecast after) never fill a
+    missing observed day with forecast values: it stays a gap with its reason."""
+    from leonid_core.spaceweather.known_at_start import known_at_start_history
+    from leonid_core.spaceweather.source import ConstantSpaceWeather
+
+    h = history(ndays=200, missing=[150])
+    k = known_at_start_history(h, ConstantSpaceWeather(150.0, 4.0), MJD0 + 160.0)
+    assert not k.valid[150] and k.gap_reason(D0 + 150) == "synthetic damage on day 150"
+    assert k.valid[:150].all() and k.valid[151:].all() and k.ndays == 160 + 42 + 1
+    with pytest.raises(SpaceWeatherGapError, match=r"day 2018-02-01\): it needs the ap history.*synthetic damage on day 150"):
+        HistoricalSpaceWeather(k).msis_inputs(np.array([MJD0 + 150.5]))

@@ -11,7 +11,7 @@ scenario and an operational forecast it is a look-ahead. This module builds the 
 forecaster knew them at the start:
 
 * every UTC day that ENDED by ``start_mjd`` keeps its observed values (F10.7, daily Ap, the
-  eight 3-hourly ap);
+  eight 3-hourly ap); a day without a usable observed row stays a gap (never filled);
 * every later day -- the start day itself, any gap after the last observed day, and the 41
   days the centred window needs beyond the start -- takes the forecast's nominal (case 0)
   values: daily F10.7 = the forecast F10.7 level, every 3-hourly ap of the day = the forecast
@@ -83,6 +83,8 @@ def known_at_start_history(history: SpaceWeatherHistory, forecast, start_mjd: fl
     return SpaceWeatherHistory(
         mjd0=h.mjd0, dates=dates, f107_obs=f107, f107_adj=f107.copy(), f107_obs_ctr81=np.full(n, np.nan),
         f107_obs_lst81=np.full(n, np.nan), ap_daily=ap_daily, ap_3h=ap3, observed=np.ones(n, bool),
+        # a missing or quarantined observed day stays a gap (with its reason), never forecast-filled
+        valid=np.concatenate([h.valid[:n_known], np.ones(n - n_known, bool)]), gaps=dict(h.gaps),
         source=(f"{h.source.split(' [')[0]} as known at {mjd_to_iso(t0)[:16]}: observed to {last_known}, "
                 f"then the nominal of {desc}"),
     )
