@@ -71,13 +71,20 @@ deployments:
     concurrency_limit: 1
     work_pool: *process_pool
 
-  # --- monthly: the MSFC solar-cycle forecast issue ---------------------------------------
-  - name: msfc-monthly
+  # --- the monthly MSFC solar-cycle forecast issue, checked daily ---------------------------
+  # Daily, not "0 5 8 * *": a new issue is in the archive the day it is published (before
+  # that day's forecast-daily run), a run requests only the months after the newest archived
+  # issue, and the UI's deployment list shows "At 03:15 AM every day" in full -- a monthly
+  # cron's description ("At 05:00 AM on day 8 of the month") does not fit its Schedules
+  # column at 1600 px and shows as "+1".
+  - name: msfc-daily
     entrypoint: flows/refresh.py:refresh_msfc_flow
-    description: Fetch the newest NASA MSFC solar-activity forecast issue into the archive.
-    tags: [leonid, monthly, refresh]
+    description: >-
+      Check NASA MSFC for a new monthly solar-activity forecast issue and add it to the
+      archive (requests only the months after the newest archived issue).
+    tags: [leonid, daily, refresh]
     schedules:
-      - cron: "0 5 8 * *"
+      - cron: "15 3 * * *"
         timezone: UTC
         active: true
     concurrency_limit: 1
@@ -120,7 +127,7 @@ deployments:
     description: >-
       Seconds-long check of the installation: two tiny stages through the artefact store
       on the configured task runner. Trigger it from the UI after `leonid serve`.
-    tags: [leonid, on-demand, smoke-test]
+    tags: [leonid, on-demand, demo]
     parameters:
       altitudes_km: [400.0, 500.0, 600.0]
     work_pool: *process_pool

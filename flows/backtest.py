@@ -24,7 +24,7 @@ from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest import run_report as rr
 from leonid_core.backtest import scenarios as S
 from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, CB_SOURCES
-from leonid_core.backtest.scenarios import ScenarioChoice, Stage
+from leonid_core.backtest.scenarios import RefreshStage, ScenarioChoice
 from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
 from leonid_core.errors import UsageError
 from leonid_core.spaceweather.forecast_methods import METHOD_CHOICES, resolve_method
@@ -99,7 +99,7 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
     names = check_parameters(histories, scenarios, dispersions, cases, predictive_cases, lookback_days,
                              lead_days, n_boot, lookback_study, space_weather_file, cb_source, discos,
                              compare_cb_sources, solar_forecast, cb_method)
-    store = stages.open_store(artefacts or None, refresh)
+    store = stages.open_store(artefacts or None, refresh, runs=S.STAGES, what="a backtest")
     hist_dir = str(Path(histories or stages.embedded_sample_dir()).resolve())
     out = str(Path(out).resolve()) if out else str(
         stages.default_runs_dir(store) / time.strftime("backtest-%Y%m%dT%H%M%SZ", time.gmtime()))
@@ -251,11 +251,11 @@ def _report_markdown(out: Path, summary: dict) -> str:
 @flow(name="leonid-backtest", task_runner=default_task_runner())
 @described(
     histories="Histories directory on the machine running the flow: index.csv (norad_id, decay_date, format, "
-              "...) plus histories/<norad_id>.tle|.csv|.json. Empty: the embedded real sample of six decayed "
+              "...) plus histories/NORAD_ID.tle|.csv|.json. Empty: the embedded real sample of six decayed "
               "objects.",
     out="Output directory (created): predictions.parquet, scores.parquet, summary.json, table2.md, figures. "
-        "Empty: <artefact store>/runs/backtest-<UTC time>/ (named in the logs and the backtest-outputs "
-        "artifact).",
+        "Empty: ARTEFACTS/runs/backtest-YYYYMMDDTHHMMSSZ/ in the artefact store (UTC start time; named in the "
+        "logs and the backtest-outputs artifact).",
     scenarios="perfect (observed space weather, C_B from the final year), historical (observed space weather, "
               "C_B from the lookback window), predictive (MSFC forecast, C_B from the lookback window), or all.",
     dispersions="Drag dispersion d as FRACTIONS (0.25 = 25 %). Empty: auto, the d calibrated per C_B method "
@@ -273,16 +273,19 @@ def _report_markdown(out: Path, summary: dict) -> str:
     discos="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2]) on the machine running the "
            "flow; needed for cb_source discos and compare_cb_sources.",
     compare_cb_sources="Run both C_B sources over the same set-ups and write the comparison report "
-                       "(cb_comparison.json/.parquet, <scenario>_cb_comparison.png, Table 2 rows).",
+                       "(cb_comparison.json/.parquet, SCENARIO_cb_comparison.png, Table 2 rows).",
     cb_method="solar-corrected (C_B estimated and propagated against NRLMSISE-00 times the solar-activity "
-              "density correction; the default) or seed (the whitepaper's method).")
+              "density correction; the default) or seed (the whitepaper's method).",
+    refresh="Stages to recompute even where cached artefacts exist: ingest, cb, propagate, score (their tasks "
+            "run with Prefect's refresh_cache); forecast, the forecast's stage, is accepted like every stage "
+            "name and logged as having nothing to recompute in a backtest.")
 def backtest_flow(histories: str = "", out: str = "", scenarios: list[ScenarioChoice] = ["all"],  # noqa: B006
                   dispersions: list[float] = [], cases: int = S.DEFAULT_CASES,  # noqa: B006
                   predictive_cases: int = S.DEFAULT_PREDICTIVE_CASES,
                   lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
                   n_boot: int = S.DEFAULT_N_BOOT, norad_ids: list[int] = [], artefacts: str = "",  # noqa: B006
                   space_weather_file: str = "", figures: bool = True,
-                  lookback_study: list[float] = [], refresh: list[Stage] = [],  # noqa: B006
+                  lookback_study: list[float] = [], refresh: list[RefreshStage] = [],  # noqa: B006
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
                   compare_cb_sources: bool = False, solar_forecast: SolarForecast = "default",
                   cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD) -> dict:

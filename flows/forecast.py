@@ -13,7 +13,7 @@ from flows import stages
 from flows.propagate import SolarForecast
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest.scenarios import (DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_CB_METHOD,
-                                            DEFAULT_FORECAST_DISPERSION)
+                                            DEFAULT_FORECAST_DISPERSION, RefreshStage)
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 from leonid_core.spaceweather.forecast_methods import resolve_method
@@ -45,7 +45,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, check_cb_source
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
-    store = stages.open_store(artefacts, refresh)
+    store = stages.open_store(artefacts, refresh, runs=("ingest", "forecast"), what="a forecast")
     counter = RunCounter(["ingest", "forecast"])
     notes: list[str] = []
     histories, ids = watch_list_histories(executor, histories or "", watch_list or "", norad_ids, notes)
@@ -160,7 +160,7 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
                   out: str = "", artefacts: str = "", norad_ids: list[int] = [],  # noqa: B006
                   tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0, space_weather_file: str = "",
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
-                  refresh: list[Literal["ingest", "cb", "propagate", "score", "forecast"]] = [],  # noqa: B006
+                  refresh: list[RefreshStage] = [],  # noqa: B006
                   solar_forecast: SolarForecast = "default",
                   cb_method: Literal["solar-corrected", "seed"] = DEFAULT_FORECAST_CB_METHOD) -> dict:
     """Deorbit-date distributions of objects flying at a date: latest element sets -> C_B ->
@@ -184,7 +184,8 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
         cb_source: tle (C_B estimated from the element sets) or discos (2.2 xSectAvg / mass from the
             DISCOS table of discos; objects without mass/area are listed as not forecast).
         discos: DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2]) for cb_source discos.
-        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache).
+        refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache); this
+            flow's stages: ingest, forecast (any other stage name is logged and recomputes nothing).
         solar_forecast: The solar-cycle forecast beyond the observations: msfc (NASA MSFC as
             published), anchored (MSFC anchored to the observed level), default (= anchored).
         cb_method: seed (NRLMSISE-00 alone; the forecast's default: its p05..p95 band is calibrated,

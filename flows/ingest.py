@@ -7,7 +7,7 @@ from prefect import flow
 from flows import stages
 from flows.parameters import described
 from flows.runtime import PrefectExecutor, default_task_runner
-from leonid_core.backtest.scenarios import Stage
+from leonid_core.backtest.scenarios import RefreshStage
 from leonid_core.store.steps import RunCounter
 
 
@@ -42,7 +42,7 @@ def watch_list_histories(executor, histories: str, watch_list: str, norad_ids,
 def ingest(executor, histories: str = "", watch_list: str = "", artefacts: str = "", norad_ids=(),
            refresh=()) -> dict:
     """Ingest ``histories`` (index.csv + histories/); see :func:`ingest_flow`."""
-    store = stages.open_store(artefacts or None, refresh)
+    store = stages.open_store(artefacts or None, refresh, runs=("ingest",), what="the ingest flow")
     counter = RunCounter(["ingest"])
     histories, ids = watch_list_histories(executor, histories, watch_list, norad_ids)
     keys = stages.ingest_stage(executor, store, counter, histories, ids or None)
@@ -51,11 +51,11 @@ def ingest(executor, histories: str = "", watch_list: str = "", artefacts: str =
 
 @flow(name="leonid-ingest", task_runner=default_task_runner())
 @described(
-    histories="Histories directory (index.csv + histories/<norad_id>.tle|.csv|.json). Empty: the watch-list "
+    histories="Histories directory (index.csv + histories/NORAD_ID.tle|.csv|.json). Empty: the watch-list "
               "objects' latest element sets, merged into the cached watch-list histories directory.",
     watch_list="CSV with a norad_id column (e.g. catalogs/watch_list.csv): these objects only.",
     norad_ids="Only these NORAD ids (added to the watch-list's). Empty: every indexed object.")
 def ingest_flow(histories: str = "", watch_list: str = "", artefacts: str = "",
-                norad_ids: list[int] = [], refresh: list[Stage] = []) -> dict:  # noqa: B006
+                norad_ids: list[int] = [], refresh: list[RefreshStage] = []) -> dict:  # noqa: B006
     """TLE ingest: one checked, deduplicated Parquet table per object, cached."""
     return ingest(PrefectExecutor(), histories, watch_list, artefacts, norad_ids, refresh)

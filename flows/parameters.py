@@ -34,7 +34,8 @@ PARAMETER_DOCS: dict[str, str] = {
     "space_weather_file": "Observed space-weather file (CelesTrak SW-All or CSSI). Empty: the newest of the "
                           "cached download and the packaged files.",
     "refresh": "Stages to recompute even where cached artefacts exist (their tasks run with Prefect's "
-               "refresh_cache).",
+               "refresh_cache): ingest, cb, propagate, score, forecast -- the names every flow and the CLI's "
+               "--refresh accept; a stage this flow does not run is logged and recomputes nothing.",
     "solar_forecast": "The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as published), anchored "
                       "(MSFC anchored to the observed level), default (= anchored).",
 }

@@ -8,7 +8,7 @@ from flows import stages
 from flows.parameters import SolarForecast, described
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest import scenarios as S
-from leonid_core.backtest.scenarios import Scenario, Stage
+from leonid_core.backtest.scenarios import RefreshStage, Scenario
 from leonid_core.store.steps import RunCounter
 from tasks import backtest_tasks as bt
 
@@ -30,7 +30,8 @@ def propagate(executor, histories: str = "", scenario: str = "historical",
               artefacts: str = "", norad_ids=(), space_weather_file: str = "", refresh=(),
               solar_forecast: str = "default") -> dict:
     """See :func:`propagate_flow`."""
-    store = stages.open_store(artefacts or None, refresh)
+    store = stages.open_store(artefacts or None, refresh, runs=("ingest", "cb", "propagate"),
+                              what="the propagate stage flow")
     counter = RunCounter(["ingest", "cb", "propagate"])
     keys = propagated(executor, store, counter, histories, scenario, dispersion, cases, lookback_days, lead_days,
                       norad_ids, space_weather_file, solar_forecast)
@@ -43,7 +44,7 @@ def propagate_flow(histories: str = "", scenario: Scenario = "historical",
                    dispersion: float = S.auto_dispersion("historical"), cases: int = S.DEFAULT_CASES,
                    lookback_days: float = S.DEFAULT_LOOKBACK_DAYS, lead_days: float = S.DEFAULT_LEAD_DAYS,
                    artefacts: str = "", norad_ids: list[int] = [], space_weather_file: str = "",  # noqa: B006
-                   refresh: list[Stage] = [], solar_forecast: SolarForecast = "default") -> dict:  # noqa: B006
+                   refresh: list[RefreshStage] = [], solar_forecast: SolarForecast = "default") -> dict:  # noqa: B006
     """Monte Carlo propagation of every object for one scenario and dispersion (cached)."""
     return propagate(PrefectExecutor(), histories, scenario, dispersion, cases, lookback_days, lead_days,
                      artefacts, norad_ids, space_weather_file, refresh, solar_forecast)

@@ -52,6 +52,9 @@ import pathlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
+#: stage names ``--refresh`` accepts (defined once, with the flows' RefreshStage type)
+from leonid_core.backtest.scenarios import REFRESH_STAGES
+
 DASK_ADDRESS_ENV = "LEONID_DASK_ADDRESS"
 RUNNER_ENV = "LEONID_RUNNER"
 WORKERS_ENV = "LEONID_WORKERS"
@@ -436,8 +439,6 @@ def run_flow(flow, parameters: Mapping[str, Any] | None = None, *,
         return flow.with_options(task_runner=task_runner)(**parameters)
 
 
-#: stage names ``--refresh`` accepts
-REFRESH_STAGES = ("ingest", "cb", "propagate", "score", "forecast")
 
 
 def refresh_stages(args) -> list[str] | None:

@@ -29,16 +29,22 @@ def _batch(executor, stage: str, n: int) -> int:
     return choose_batch_size(n, SECONDS_PER_OBJECT[stage], runner="dask")
 
 
-def open_store(artefacts: str | None = None, refresh=None):
+def open_store(artefacts: str | None = None, refresh=None, *, runs=(), what: str = "this run"):
     """The run's artefact store (a directory or an fsspec URL; default ``$LEONID_ARTEFACTS``,
     else the per-user cache), recomputing the stages in ``refresh``. Debris of killed
     writers is removed first (dead processes on this host at once, other hosts' after a day),
-    and how much is logged."""
+    and how much is logged. ``runs``: the stages of the run (``what``); a refresh stage it
+    does not have (``--refresh forecast`` in a backtest) recomputes nothing and is logged."""
     import logging
 
     from leonid_core.store.artefact_store import ArtefactStore
+    from tasks.artefact_tasks import run_logger
 
     store = ArtefactStore(artefacts, refresh=refresh or ())
+    absent = [s for s in (refresh or ()) if runs and s not in runs]
+    if absent:
+        run_logger().warning("refresh %s: %s has no %s stage (its stages: %s); nothing recomputed for it",
+                             ", ".join(absent), what, "/".join(absent), ", ".join(runs))
     removed = store.clean_temp()
     if removed:
         logging.getLogger("leonid").info("artefact store %s: removed %d temporary writes of killed runs",

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import re
 import signal
 import socket
 import subprocess
@@ -69,14 +70,14 @@ def test_deployment_file_is_portable_and_complete():
         "cb": "flows/cb.py:cb_flow", "propagate": "flows/propagate.py:propagate_flow",
         "score": "flows/score.py:score_flow", "forecast-daily": "flows/forecast.py:forecast_flow",
         "space-weather-daily": "flows/refresh.py:refresh_space_weather_flow",
-        "msfc-monthly": "flows/refresh.py:refresh_msfc_flow", "smoke-test": "flows/_demo.py:demo_flow",
+        "msfc-daily": "flows/refresh.py:refresh_msfc_flow", "smoke-test": "flows/_demo.py:demo_flow",
     }
     for name, ep in expected.items():
         assert defs[name]["entrypoint"] == ep
     text = (PROJECT / "deployments" / "prefect.yaml").read_text()
     assert str(PROJECT) not in text and "/home/" not in text and "/work/" not in text
     assert [s["cron"] for s in defs["forecast-daily"]["schedules"]] == ["0 4 * * *"]
-    assert [s["cron"] for s in defs["msfc-monthly"]["schedules"]] == ["0 5 8 * *"]
+    assert [s["cron"] for s in defs["msfc-daily"]["schedules"]] == ["15 3 * * *"]
     assert "schedules" not in defs["backtest"]  # on demand
     assert entrypoint_module("flows/backtest.py:backtest_flow") == ("flows.backtest", "backtest_flow")
     assert entrypoint_module("flows.cb:cb_flow") == ("flows.cb", "cb_flow")
@@ -201,10 +202,13 @@ def _post(api: str, path: str, body: dict) -> list:
 
 @pytest.mark.slow
 def test_backtest_deployment_through_the_rest_api(tmp_path):
-    """Issue 16 through the REST API of a real server: every parameter of the backtest
-    deployment is described (scenarios an enum), every artifact of a finished run has a key,
-    a second identical run shows its reused tasks as Cached, a log line names the output
-    folder; `trigger --wait` names a 409 and prints a failed run's reason."""
+    """Issue 16 through the REST API of a real server, runs executed on the Dask task runner
+    (production: `leonid serve --runner dask`, 2 worker processes): every parameter of the
+    backtest deployment is described (scenarios and refresh enums), every artifact of a
+    finished run has a key, a second identical run shows its reused tasks as Cached with the
+    artefact keys in their messages, a log line names the output folder; a third run with
+    every `--refresh` stage name recomputes every stage (nothing Cached) and logs that a
+    backtest has no forecast stage; `trigger --wait` names a 409 and prints a failed run's reason."""
     server = serve = None
     art = tmp_path / "artefacts"
     serve_log = tmp_path / "serve.log"
@@ -213,8 +217,8 @@ def test_backtest_deployment_through_the_rest_api(tmp_path):
         with open(serve_log, "wb") as out:
             serve = subprocess.Popen(
                 [sys.executable, "-m", "flows.cli", "serve", "--only", "backtest", "--artefacts", str(art),
-                 "--runner", "thread"], env=env, cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT,
-                start_new_session=True)
+                 "--runner", "dask"], env=dict(env, LEONID_WORKERS="2"), cwd=tmp_path, stdout=out,
+                stderr=subprocess.STDOUT, start_new_session=True)
 
         def deployment():
             r = httpx.get(f"{api}/deployments/name/leonid-backtest/backtest", timeout=5)
@@ -231,6 +235,9 @@ def test_backtest_deployment_through_the_rest_api(tmp_path):
         assert not untyped, untyped
         enum = json.dumps(props["scenarios"]) + json.dumps(dep["parameter_openapi_schema"].get("definitions", {}))
         assert all(s in enum for s in ("perfect", "historical", "predictive", "all"))
+        from flows.runtime import REFRESH_STAGES
+
+        assert props["refresh"]["items"]["enum"] == list(REFRESH_STAGES)  # the CLI's --refresh names
 
         def trigger(*params, expect=0):
             argv = [sys.executable, "-m", "flows.cli", "trigger", "backtest", "--wait", "--timeout", "400", "--json"]
@@ -257,11 +264,18 @@ def test_backtest_deployment_through_the_rest_api(tmp_path):
             trs = _post(api, "/task_runs/filter", {"flow_runs": {"id": {"any_": [run["flow_run_id"]]}}})
             return {t["name"]: t["state"]["name"] for t in trs}
 
+        def task_runs(run):
+            return _post(api, "/task_runs/filter", {"flow_runs": {"id": {"any_": [run["flow_run_id"]]}}})
+
         first, second = task_states(runs[0]), task_states(runs[1])
         assert "Cached" not in first.values(), first
         stage_tasks = {n: s for n, s in second.items() if n.split()[0] in ("ingest", "cb", "propagate", "score")}
+        assert {n.split()[0] for n in stage_tasks} == {"ingest", "cb", "propagate", "score"}, second
         assert stage_tasks and all(s == "Cached" for s in stage_tasks.values()), second
-        import re
+        for tr in task_runs(runs[1]):  # the Cached state names the artefact keys it reused
+            stage = tr["name"].split()[0]
+            if stage in stage_tasks and tr["name"] in stage_tasks:
+                assert tr["state"]["type"] == "COMPLETED" and f"{stage}/" in tr["state"]["message"], tr["state"]
 
         batches = [n for n in stage_tasks if re.search(r"batch \d+/\d+: ", n)]  # "... batch i/n: ids"
         for nid in ("4814", "42775"):  # the names list the objects
@@ -277,6 +291,17 @@ def test_backtest_deployment_through_the_rest_api(tmp_path):
         assert summary["dispersion"] == 0.25  # the UI's default d is the CLI's auto d
         cached_logs = [lg["message"] for lg in logs if "reused" in lg["message"]]
         assert cached_logs
+
+        # every --refresh stage name is a valid parameter: all four stages recompute (none Cached,
+        # the same task names), and the run says that a backtest has no forecast stage
+        third = json.loads(trigger(*small, f"refresh={json.dumps(list(REFRESH_STAGES))}").stdout)
+        assert third["state"] == "COMPLETED"
+        refreshed = task_states(third)
+        assert {n: s for n, s in refreshed.items() if n in stage_tasks} == dict.fromkeys(stage_tasks, "Completed")
+        logs3 = [lg["message"] for lg in _post(api, "/logs/filter",
+                                               {"logs": {"flow_run_id": {"any_": [third["flow_run_id"]]}}})]
+        assert any("refresh forecast: a backtest has no forecast stage" in m for m in logs3), logs3
+        assert any("computed artefact propagate/" in m for m in logs3)
 
         # a parameter the schema refuses: named as a 409, exit 2
         bad = trigger("cases=\"many\"", expect=2)
@@ -310,7 +335,7 @@ def test_installed_package_ships_the_deployment_file_and_serve_finds_it(tmp_path
                              timeout=120)
     assert listing.returncode == 0, listing.stderr[-3000:]
     assert f"deployments from {lib / 'deployments' / 'prefect.yaml'}" in listing.stdout
-    assert "backtest" in listing.stdout and "msfc-monthly" in listing.stdout
+    assert "backtest" in listing.stdout and "msfc-daily" in listing.stdout
     own = run / "deployments"
     own.mkdir()
     (own / "prefect.yaml").write_text("deployments:\n  - name: mine\n    entrypoint: flows/_demo.py:demo_flow\n")
@@ -332,11 +357,14 @@ def test_every_flow_parameter_is_described_and_typed():
 
     spec = yaml.safe_load((PROJECT / "deployments" / "prefect.yaml").read_text())
     for dep in spec["deployments"]:
+        assert not re.search(r"<[A-Za-z/]", dep.get("description", "")), dep["name"]
         path, name = dep["entrypoint"].split(":")
         fl = getattr(importlib.import_module(path.removesuffix(".py").replace("/", ".")), name)
         props = parameter_schema(fl).model_dump()["properties"]
         for p, v in props.items():
             assert v.get("description"), f"{dep['name']}: parameter {p} has no description"
+            # the UI renders descriptions as markdown: an HTML-like <placeholder> would vanish
+            assert not re.search(r"<[A-Za-z/]", v["description"]), f"{dep['name']}: {p}: {v['description']}"
             types = [v.get("type")] + [a.get("type") for a in v.get("anyOf", [])]
             assert any(t not in (None, "null") for t in types) or v.get("allOf") or v.get("$ref") or \
                 v.get("items"), f"{dep['name']}: parameter {p} has no type: {v}"
@@ -383,3 +411,42 @@ def test_shared_parameter_descriptions_reach_every_flow_that_takes_them():
 
     with pytest.raises(TypeError, match="Args: section already"):
         described()(g)
+
+
+def test_every_flow_accepts_every_refresh_stage_name(tmp_path, caplog):
+    """`--refresh` has one vocabulary: every deployed flow with a ``refresh`` parameter accepts
+    every stage name the CLI accepts (Prefect validates a UI/`trigger` run's parameters against
+    the flow signature); a stage the run does not have is logged, not silently ignored."""
+    import importlib
+    import logging
+
+    import yaml
+
+    from flows import stages
+    from flows.runtime import REFRESH_STAGES
+
+    spec = yaml.safe_load((PROJECT / "deployments" / "prefect.yaml").read_text())
+    checked = []
+    for dep in spec["deployments"]:
+        path, name = dep["entrypoint"].split(":")
+        fl = getattr(importlib.import_module(path.removesuffix(".py").replace("/", ".")), name)
+        if "refresh" not in fl.parameters.properties:
+            continue
+        for stage in REFRESH_STAGES:
+            assert fl.validate_parameters({"refresh": [stage]})["refresh"] == [stage], (dep["name"], stage)
+        assert fl.validate_parameters({"refresh": list(REFRESH_STAGES)})["refresh"] == list(REFRESH_STAGES)
+        with pytest.raises(Exception, match="refresh"):
+            fl.validate_parameters({"refresh": ["nonsense"]})
+        checked.append(dep["name"])
+    assert {"backtest", "ingest", "cb", "propagate", "score", "forecast-daily"} <= set(checked), checked
+
+    with caplog.at_level(logging.WARNING, logger="leonid"):
+        store = stages.open_store(str(tmp_path), ["propagate", "forecast"], runs=("ingest", "cb", "propagate",
+                                                                                   "score"), what="a backtest")
+    assert store.refresh == {"propagate", "forecast"}
+    assert "refresh forecast: a backtest has no forecast stage (its stages: ingest, cb, propagate, score)" \
+        in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="leonid"):
+        stages.open_store(str(tmp_path), ["propagate"], runs=("ingest", "cb", "propagate", "score"))
+    assert "refresh" not in caplog.text

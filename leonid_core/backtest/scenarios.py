@@ -85,6 +85,10 @@ DEFAULT_FORECAST_CB_METHOD = "seed"
 #: the cached stages of a backtest, in order
 Stage = Literal["ingest", "cb", "propagate", "score"]
 STAGES: tuple[str, ...] = get_args(Stage)
+#: every cached stage name ``--refresh`` / the flows' ``refresh`` parameter accept (one vocabulary
+#: for the CLI, the UI and every flow; a stage a run does not have is logged, not an error)
+RefreshStage = Literal["ingest", "cb", "propagate", "score", "forecast"]
+REFRESH_STAGES: tuple[str, ...] = get_args(RefreshStage)
 STAGE_TITLES = {"ingest": "TLE ingest", "cb": "C_B set-up", "propagate": "Monte Carlo propagation",
                 "score": "Scoring"}
 
