@@ -25,6 +25,7 @@ import pandas as pd
 from prefect import flow
 
 from flows.runtime import DirectExecutor, PrefectExecutor, default_task_runner
+from flows.stages import open_store
 from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.steps import RunCounter
 from leonid_core.constants import J2, MU_EARTH_KM3_S2, R_EARTH_KM
@@ -68,7 +69,7 @@ def demo_total(store: ArtefactStore, params: dict, upstream: dict) -> dict:
 def demo(executor, artefacts: str | None, altitudes_km: list[float], work_seconds: float = 0.0,
          batch_size: int = 1) -> dict:
     """The demo pipeline on ``executor``; returns the run summary (stages, keys, excluded)."""
-    store = ArtefactStore(artefacts)  # None: $LEONID_ARTEFACTS, else the per-user cache
+    store = open_store(artefacts)  # None: $LEONID_ARTEFACTS, else the per-user cache; debris cleaned
     counter = RunCounter(["demo-orbit", "demo-total"])
     items = [{"params": {"altitude_km": float(h), "work_seconds": float(work_seconds)},
               "item": f"{float(h):g}km"} for h in altitudes_km]

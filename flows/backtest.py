@@ -23,7 +23,7 @@ from flows.parameters import SolarForecast, described
 from flows.runtime import PrefectExecutor, default_task_runner
 from leonid_core.backtest import run_report as rr
 from leonid_core.backtest import scenarios as S
-from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, CB_SOURCES
+from leonid_core.backtest.cb_source import CB_SOURCES
 from leonid_core.backtest.scenarios import RefreshStage, ScenarioChoice
 from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
 from leonid_core.errors import UsageError
@@ -103,13 +103,12 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
     hist_dir = str(Path(histories or stages.embedded_sample_dir()).resolve())
     out = str(Path(out).resolve()) if out else str(
         stages.default_runs_dir(store) / time.strftime("backtest-%Y%m%dT%H%M%SZ", time.gmtime()))
-    parameters = {"histories": hist_dir, "out": out, "scenarios": names, "dispersions": list(dispersions) or "auto",
-                  "cases": int(cases), "predictive_cases": int(predictive_cases),
-                  "lookback_days": float(lookback_days), "lead_days": float(lead_days), "n_boot": int(n_boot),
-                  "norad_ids": list(norad_ids) or "all", "lookback_study": list(lookback_study),
-                  "refresh": list(refresh), "figures": bool(figures),
-                  "cb_source": "tle,discos" if compare_cb_sources else cb_source, "discos": discos or None,
-                  "solar_forecast": resolve_method(solar_forecast), "cb_method": cb_method}
+    parameters = rr.run_parameters(
+        histories=hist_dir, out=out, scenarios=names, dispersions=dispersions, cases=cases,
+        predictive_cases=predictive_cases, lookback_days=lookback_days, lead_days=lead_days, n_boot=n_boot,
+        norad_ids=norad_ids, lookback_study=lookback_study, refresh=refresh, figures=figures,
+        cb_source="tle,discos" if compare_cb_sources else cb_source, discos=discos,
+        solar_forecast=resolve_method(solar_forecast), cb_method=cb_method)
     log = executor.logger()
     log.info("backtest: outputs go to %s (report artifact %r when done)", out, REPORT_KEY)
     if executor.uses_prefect:
@@ -151,43 +150,30 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
                                               "cases": n, "cb_source": src})
                 log.info("backtest: %s d=%g (%s, C_B %s): %d objects scored", scenario, d, choice, src, len(pk))
 
-    study = []
+    study_runs = []  # the C_B lookback study (whitepaper Figure 11): historical, each window over the sweep
     for lb in lookback_study:
-        sweep = []
+        entries = []
         for d in dispersions:
-            label = f"historical lookback {lb:g} d, d={d:g}"
             pk = stages.propagate_stage(executor, store, counter, cb_keys, "historical", float(d), int(cases),
-                                        float(lb), sw_params, cb_method=cb_method, label=label)
+                                        float(lb), sw_params, cb_method=cb_method,
+                                        label=f"historical lookback {lb:g} d, d={d:g}")
             sk = stages.score_stage(executor, store, counter, pk, "historical", float(d), n_boot,
                                     label=f"lookback{lb:g}:{d:g}")
-            if sk:
-                sweep.append(store.read_json("score", sk, "summary"))
-        if sweep:
-            study.append(rr.lookback_study_entry(lb, sweep))
+            entries.append({"dispersion": float(d), "score_key": sk})
+        study_runs.append({"lookback_days": float(lb), "entries": entries})
 
     outputs = rep.write_backtest_outputs(store, out, runs, figures=figures, cb_keys=cb_keys)
     per = outputs["per_scenario"]
     if figures and per:
-        _example_figure(store, per, cb_keys, sw_params, Path(out), lookback_days, catalog, solar_forecast,
-                        cb_method)
+        rep.write_example_figure(store, per, cb_keys, sw_params, Path(out), lookback_days, catalog,
+                                 solar_forecast, cb_method)
     test_set = write_test_set(store, out, ingested, cb_keys, catalog, figures=figures)
     table2, comparison = rr.table2_rows(per), []
     if compare_cb_sources:
         comparison = write_cb_comparisons(store, out, names, per, n_boot=n_boot, figures=figures)
-        for c in comparison:  # each source at its run's d, chosen as that run chose it
-            for row in c["table2"]:
-                row["dispersion_choice"] = per[run_name(row["scenario"], row["cb_source"], True)]["dispersion_choice"]
-        table2 = comparison_table2(table2, comparison)
+        table2 = comparison_table2(table2, comparison, per)
         rep.write_table2(out, table2)
-    if study:
-        rep.summary_json(Path(out) / "lookback_study.json", {"lookback_study": study})
-        if figures:
-            import pandas as pd
-
-            from leonid_core.plotting.backtest import plot_lookback_study
-
-            plot_lookback_study(pd.DataFrame(study), Path(out) / "lookback_study.png",
-                                title="C_B lookback window (historical scenario, CvM-optimal d)")
+    study = rep.write_lookback_study(store, out, study_runs, figures=figures)
     summary = rr.run_summary(
         parameters=parameters, counts=counter.summary(), per_scenario=per, objects=outputs["objects"],
         n_ingested=len(ingested), n_set_up=len(cb_keys), study=study, space_weather=sw_params,
@@ -209,22 +195,6 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
     return summary
 
 
-def _example_figure(store, per: dict, cb_keys: dict, sw_params: dict, out: Path, lookback_days: float,
-                    catalog: dict, solar_forecast: str = "default", cb_method: str = DEFAULT_CB_METHOD) -> None:
-    """Figure 8: the object with the median CRPS, first scenario, at its chosen d."""
-    res = next(iter(per.values()))
-    scenario = res["chosen"]["scenario"]
-    sc = store.read_table("score", res["chosen_score_key"], "scores")
-    nid = rr.example_object(sc[["norad_id", "crps_days"]].to_dict("records"))
-    if nid is None:
-        return
-    rep.example_propagation_figure(store, cb_keys[nid], scenario, res["chosen"]["dispersion"], res["cases"],
-                                   sw_params["space_weather_file"], out / "example_propagation.png", lookback_days,
-                                   catalog_cb=catalog.get(nid) if res.get("cb_source", "tle") != "tle" else None,
-                                   solar_forecast=solar_forecast,
-                                   cb_method=cb_method if res.get("cb_source", "tle") == "tle" else CATALOG_CB_METHOD)
-
-
 def _publish(counter: RunCounter, summary: dict, per: dict, out: Path) -> None:
     from tasks.artefact_tasks import publish_markdown, publish_stage_counts, publish_table
 
@@ -232,20 +202,8 @@ def _publish(counter: RunCounter, summary: dict, per: dict, out: Path) -> None:
     if per:
         publish_table(rr.sweep_table(per), key="backtest-table2",
                       description="Every scenario and dispersion of this run (rounded); the reported d is marked")
-    publish_markdown(_report_markdown(out, summary), key=REPORT_KEY,
+    publish_markdown(rep.report_markdown(out, summary, REPORT_KEY), key=REPORT_KEY,
                      description=f"Backtest report; outputs in {out}")
-
-
-def _report_markdown(out: Path, summary: dict) -> str:
-    import base64
-
-    parts = [rr.report_header(summary, REPORT_KEY), "", "## Table 2", "",
-             rr.table2_markdown(summary["table2"]) if summary["table2"] else "No object could be scored.", ""]
-    for png in sorted(out.glob("*.png")):
-        data = base64.b64encode(png.read_bytes()).decode()
-        title = rr.figure_heading(png.stem)
-        parts += [f"## {title}", f"![{title}](data:image/png;base64,{data})", ""]
-    return "\n".join(parts)
 
 
 @flow(name="leonid-backtest", task_runner=default_task_runner())

@@ -18,12 +18,10 @@ import pandas as pd
 
 from leonid_core.backtest.cb_comparison import compare_scores
 from leonid_core.backtest.cb_source import CB_SOURCE_LABELS
+from leonid_core.backtest.run_report import SUMMARY_FIELDS
 from leonid_core.io.atomic import atomic_write_parquet, atomic_write_text
 from leonid_core.store.artefact_store import ArtefactStore
 
-#: Table 2 fields of a rescored subset (as :data:`tasks.report_tasks.SUMMARY_FIELDS`)
-_FIELDS = ("scenario", "dispersion", "cases", "n_objects", "median_crps_days", "median_crps_pct",
-           "p90_crps_days", "median_error_days", "cvm")
 
 
 def run_name(scenario: str, cb_source: str, compare: bool) -> str:
@@ -42,7 +40,7 @@ def _subset_row(store: ArtefactStore, score_key: str, ids: set[int], n_boot: int
     _, s = score_predictions(pred[pred["norad_id"].isin(ids)], n_boot=n_boot)
     label = (CB_SOURCE_LABELS[cb_source] if cb_source != "tle"
              else f"{CB_SOURCE_LABELS['tle']}, the same {len(ids)} objects")
-    return {**{k: s[k] for k in _FIELDS}, "cb_source": cb_source, "label": label, "subset": "both C_B sources"}
+    return {**{k: s[k] for k in SUMMARY_FIELDS}, "cb_source": cb_source, "label": label, "subset": "both C_B sources"}
 
 
 def write_cb_comparisons(store: ArtefactStore, out_dir: str | Path, scenarios, per_scenario: dict, *,
@@ -81,8 +79,11 @@ def write_cb_comparisons(store: ArtefactStore, out_dir: str | Path, scenarios, p
     return summaries
 
 
-def comparison_table2(rows: list[dict], comparisons: list[dict]) -> list[dict]:
+def comparison_table2(rows: list[dict], comparisons: list[dict], per_scenario: dict) -> list[dict]:
     """Table 2 of a comparison run: the TLE rows over all objects, then per scenario the TLE and
-    the catalog row on the objects with both (the catalog run's own row is replaced by it)."""
+    the catalog row on the objects with both (the catalog run's own row is replaced by it),
+    each at its run's d and saying how that run chose it."""
     keep = [r for r in rows if r.get("cb_source", "tle") == "tle"]
-    return keep + [r for c in comparisons for r in c["table2"]]
+    subset = [{**r, "dispersion_choice": per_scenario[run_name(r["scenario"], r["cb_source"], True)]
+               ["dispersion_choice"]} for c in comparisons for r in c["table2"]]
+    return keep + subset

@@ -3,7 +3,7 @@
 Thin: every number comes from the score / propagate artefacts (leonid_core.backtest.report
 computed them, leonid_core.backtest.run_report decides what is reported); this module
 gathers them into ``predictions.parquet``, ``scores.parquet``, ``table2.md``, ``summary.json``,
-``exclusions.csv`` and the figures.
+``exclusions.csv``, ``lookback_study.json``, the figures and the markdown report.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from leonid_core.backtest.cb_source import CB_SOURCE_LABELS
+from leonid_core.backtest import run_report as rr
 from leonid_core.backtest.run_report import scenario_result, table2_markdown, table2_rows
 from leonid_core.io.atomic import atomic_write_parquet, atomic_write_text
 from leonid_core.store.artefact_store import ArtefactStore
@@ -160,6 +161,66 @@ def exclusions_csv(path: Path, excluded) -> Path:
     for e in excluded:
         w.writerow([e.get("norad_id", e.get("item")), e.get("stage", ""), " ".join(str(e.get("reason", "")).split())])
     return atomic_write_text(Path(path), buf.getvalue())
+
+
+def write_example_figure(store: ArtefactStore, per_scenario: dict, cb_keys: dict[int, str], sw_params: dict,
+                         out: Path, lookback_days: float, catalog_cb: dict[int, float], solar_forecast: str = "default",
+                         cb_method: str = "solar-corrected") -> Path | None:
+    """OUTDIR/example_propagation.png (whitepaper Figure 8): the object with the median CRPS
+    (:func:`leonid_core.backtest.run_report.example_object`) of the first run, at its chosen d;
+    a catalog-C_B run propagates its catalog C_B against plain NRLMSISE-00 (as its predictions).
+    None when that run scored no object."""
+    from leonid_core.backtest.cb_source import CATALOG_CB_METHOD
+
+    res = next(iter(per_scenario.values()))
+    sc = store.read_table("score", res["chosen_score_key"], "scores")
+    nid = rr.example_object(sc[["norad_id", "crps_days"]].to_dict("records"))
+    if nid is None:
+        return None
+    tle = res.get("cb_source", "tle") == "tle"
+    return example_propagation_figure(
+        store, cb_keys[nid], res["chosen"]["scenario"], res["chosen"]["dispersion"], res["cases"],
+        sw_params["space_weather_file"], Path(out) / "example_propagation.png", lookback_days,
+        catalog_cb=None if tle else catalog_cb.get(nid), solar_forecast=solar_forecast,
+        cb_method=cb_method if tle else CATALOG_CB_METHOD)
+
+
+def write_lookback_study(store: ArtefactStore, out_dir: str | Path, study_runs: list[dict], *,
+                         figures: bool = True) -> list[dict]:
+    """The C_B lookback study (whitepaper Figure 11) from its score artefacts. ``study_runs``:
+    [{"lookback_days", "entries": [{"dispersion", "score_key"}...]}...] (a score key None:
+    nothing scored at that d). Per window with a scored d: its CvM-optimal d and the sweep
+    (:func:`leonid_core.backtest.run_report.lookback_study_entry`). Writes
+    OUTDIR/lookback_study.json and, with ``figures``, lookback_study.png when any window was
+    scored; returns the entries (the summary's ``lookback_study``)."""
+    study = []
+    for run in study_runs:
+        sweep = [store.read_json("score", e["score_key"], "summary") for e in run["entries"] if e["score_key"]]
+        if sweep:
+            study.append(rr.lookback_study_entry(run["lookback_days"], sweep))
+    if study:
+        out = Path(out_dir)
+        summary_json(out / "lookback_study.json", {"lookback_study": study})
+        if figures:
+            from leonid_core.plotting.backtest import plot_lookback_study
+
+            plot_lookback_study(pd.DataFrame(study), out / "lookback_study.png",
+                                title="C_B lookback window (historical scenario, CvM-optimal d)")
+    return study
+
+
+def report_markdown(out: Path, summary: dict, report_key: str) -> str:
+    """The run's markdown report (the Prefect artifact ``report_key``): header, Table 2 and
+    every figure of OUTDIR embedded as a data URL."""
+    import base64
+
+    parts = [rr.report_header(summary, report_key), "", "## Table 2", "",
+             rr.table2_markdown(summary["table2"]) if summary["table2"] else "No object could be scored.", ""]
+    for png in sorted(Path(out).glob("*.png")):
+        data = base64.b64encode(png.read_bytes()).decode()
+        title = rr.figure_heading(png.stem)
+        parts += [f"## {title}", f"![{title}](data:image/png;base64,{data})", ""]
+    return "\n".join(parts)
 
 
 def summary_json(path: Path, summary: dict) -> None:

@@ -224,6 +224,9 @@ def test_methods_resolve_and_the_predictive_scenario_uses_the_default(real):
     s = scenario_space_weather("predictive", hist, t, k, arch, solar_forecast="msfc")
     assert d.issue.name.startswith("anchored:") and not s.issue.name.startswith("anchored:")
     assert d.issue.issue_month == s.issue.issue_month
+    # the description (in predictions, forecasts, `leonid propagate --json`) names the method used
+    assert d.description.startswith(f"anchored forecast (MSFC issue {s.issue.name} corrected) (50 %")
+    assert s.description.startswith(f"MSFC forecast {s.issue.name} (50 %")
 
 
 # ---------------------------------------------------------------- CLI

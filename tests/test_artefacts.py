@@ -322,6 +322,24 @@ def test_incremental_reruns_without_prefect(tmp_path):
     assert periods["period_min"].iloc[0] == pytest.approx(92.56, abs=0.01)
 
 
+def test_demo_opens_its_store_like_every_flow_so_debris_is_cleaned(tmp_path):
+    """The demo (the reference stage flow) opens its store with the one constructor of the
+    flows (flows.stages.open_store): a killed writer's temporary files are removed at its start."""
+    import subprocess
+    import sys
+
+    from flows._demo import demo_direct
+    from leonid_core.store.artefact_store import _host
+
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    dead = tmp_path / ".tmp" / f"demo-orbit.{'0' * 16}.{_host()}.{p.pid}.deadbeef"
+    dead.mkdir(parents=True)
+    (dead / "orbit.parquet").write_bytes(b"half a file")
+    demo_direct([400.0], artefacts=str(tmp_path))
+    assert not dead.exists() and list((tmp_path / ".tmp").iterdir()) == []
+
+
 def test_direct_executor_process_pool_gives_the_same_artefacts(tmp_path):
     from flows._demo import demo
     from flows.runtime import DirectExecutor

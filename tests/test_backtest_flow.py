@@ -119,3 +119,21 @@ def test_prefect_backtest_flow_on_dask_with_figures(tmp_path, prefect_api):
     pred = pd.read_parquet(out / "predictions.parquet")
     pr = pred[pred["scenario"] == "predictive"]
     assert pr.groupby("norad_id")["flux_k"].apply(lambda k: (k.iloc[0] == 0) and k.iloc[1:].std() > 0).all()
+
+
+def test_lookback_study_windows_and_reuse(tmp_path):
+    """The C_B lookback study (whitepaper Figure 11): one entry per window at its CvM-optimal d;
+    the 30 d window is the run's own lookback, so it reuses the main run's propagations and
+    reports exactly the main run's numbers."""
+    hist = _sample(tmp_path, [42775])
+    out = tmp_path / "o"
+    s = _direct(histories=str(hist), out=str(out), scenarios=["historical"], dispersions=[0.1, 0.3], cases=2,
+                n_boot=10, artefacts=str(tmp_path / "art"), lookback_study=[7, 30])
+    study = json.loads((out / "lookback_study.json").read_text())["lookback_study"]
+    assert [e["lookback_days"] for e in study] == [7.0, 30.0]
+    assert [e["lookback_days"] for e in s["lookback_study"]] == [7.0, 30.0]
+    main = s["scenarios"]["historical"]
+    assert study[1]["sweep"] == sorted(main["sweep"], key=lambda x: x["dispersion"])
+    assert study[1]["dispersion"] == main["chosen"]["dispersion"]
+    assert s["stages"]["propagate"] == {"computed": 4, "reused": 2, "recomputed_damaged": 0}
+    assert (out / "lookback_study.png").is_file()

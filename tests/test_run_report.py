@@ -50,3 +50,49 @@ def test_headings_and_example_object():
     assert rr.exclusions([{"item": "4814:historical:0.1", "reason": "r", "stage": "propagate"},
                           {"item": "4814:perfect:0.1", "reason": "r", "stage": "propagate"}]) == [
         {"norad_id": 4814, "reason": "r", "stage": "propagate"}]
+
+
+def test_run_parameters_say_auto_and_all_for_empty_lists():
+    common = dict(histories="H", out="O", scenarios=("historical",), cases=20, predictive_cases=100,
+                  lookback_days=30, lead_days=365, n_boot=100, lookback_study=(), refresh=(), figures=True,
+                  cb_source="tle", discos="", solar_forecast="anchored", cb_method="seed")
+    p = rr.run_parameters(dispersions=(), norad_ids=(), **common)
+    assert p["dispersions"] == "auto" and p["norad_ids"] == "all" and p["discos"] is None
+    assert p["scenarios"] == ["historical"] and isinstance(p["lookback_days"], float)
+    q = rr.run_parameters(dispersions=(0.1, 0.3), norad_ids=(4814,), **common)
+    assert q["dispersions"] == [0.1, 0.3] and q["norad_ids"] == [4814]
+
+
+class _Scores:
+    """The score summaries of a store, by key (what the lookback-study writer reads)."""
+
+    def __init__(self, summaries):
+        self.summaries, self.read = summaries, []
+
+    def read_json(self, stage, key, name):
+        assert (stage, name) == ("score", "summary")
+        self.read.append(key)
+        return self.summaries[key]
+
+
+def test_lookback_study_written_from_the_score_artefacts(tmp_path):
+    """Each window at its CvM-optimal d with its sweep; a d that scored nothing is left out of
+    its sweep, a window that scored nothing is left out of the study; no file without a window."""
+    import json
+
+    from tasks.report_tasks import write_lookback_study
+
+    store = _Scores({"a": _s("historical", 0.1, 0.4), "b": _s("historical", 0.3, 0.2),
+                     "c": _s("historical", 0.1, 0.1)})
+    runs = [{"lookback_days": 7.0, "entries": [{"dispersion": 0.1, "score_key": "a"},
+                                               {"dispersion": 0.3, "score_key": "b"}]},
+            {"lookback_days": 30.0, "entries": [{"dispersion": 0.1, "score_key": "c"},
+                                                {"dispersion": 0.3, "score_key": None}]},
+            {"lookback_days": 365.0, "entries": [{"dispersion": 0.1, "score_key": None}]}]
+    study = write_lookback_study(store, tmp_path, runs, figures=False)
+    assert [(e["lookback_days"], e["label"], e["dispersion"]) for e in study] == [(7.0, "7 d", 0.3), (30.0, "30 d", 0.1)]
+    assert [len(e["sweep"]) for e in study] == [2, 1] and store.read == ["a", "b", "c"]
+    assert json.loads((tmp_path / "lookback_study.json").read_text()) == {"lookback_study": study}
+    assert not (tmp_path / "lookback_study.png").exists()
+    empty = tmp_path / "empty"
+    assert write_lookback_study(store, empty, runs[2:], figures=True) == [] and not empty.exists()

@@ -230,3 +230,30 @@ def test_score_objects_end_to_end_with_censoring_and_per_object_seeds():
     assert summ.n_censored_cases == 1 and summ.n_objects_with_censored == 1
     assert summ.remaining_lifetime == "truth_minus_start"
     assert summ.median_crps_days == pytest.approx(np.median(sc.crps_days))
+
+
+def test_an_object_whose_cases_are_all_censored_scores_without_numpy_warnings():
+    """Every case of one object still above 300 km at its censor epoch (after the truth): it is
+    scored at the censor epoch, and no 'All-NaN slice' RuntimeWarning is emitted on the way."""
+    import warnings
+
+    import pandas as pd
+
+    from leonid_core.backtest.report import prediction_matrix, score_predictions
+
+    n = 4
+    rows = []
+    for nid, pred, cens, status in ((1, [np.nan] * n, [60200.0] * n, "max_duration"),
+                                    (2, [60090.0, 60070.0, 60100.0, 60110.0], [np.nan] * n, "deorbited")):
+        rows.append(pd.DataFrame({"norad_id": nid, "case": np.arange(n), "scenario": "historical",
+                                  "dispersion": 0.1, "predicted_mjd": pred, "censor_mjd": cens,
+                                  "status": status, "truth_mjd": 60080.0, "start_mjd": 59715.0,
+                                  "cb_m2_per_kg": 0.02}))
+    pred = pd.concat(rows, ignore_index=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ids, x, n_cens, _, _ = prediction_matrix(pred)
+        table, _ = score_predictions(pred, n_boot=5)
+    assert list(ids) == [1, 2] and list(n_cens) == [n, 0]
+    assert np.all(x[0] == 60200.0) and np.array_equal(x[1], [60090.0, 60070.0, 60100.0, 60110.0])
+    assert table["crps_days"].iloc[0] == pytest.approx(120.0)

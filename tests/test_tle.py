@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from leonid_core.elements import history, tle
+from leonid_core.elements import history, tidy, tle
 
 from leonid_core.io import tle_store
 from leonid_core.constants import R_EARTH_KM
@@ -191,24 +191,13 @@ def test_csv_duplicates_match_independent_count():
 # epochs and elements: TLE vs CSV vs JSON vs CelesTrak OMM
 # ---------------------------------------------------------------------------
 
-ELEMENT_COLS = [
-    "norad_id",
-    "epoch",
-    "mean_motion_rev_per_day",
-    "eccentricity",
-    "inclination_deg",
-    "raan_deg",
-    "argp_deg",
-    "mean_anomaly_deg",
-    "bstar_per_earth_radii",
-    "ndot_tle_rev_per_day2",
-    "nddot_tle_rev_per_day3",
-    "sma_km",
-    "perigee_alt_km",
-    "apogee_alt_km",
-    "line1",
-    "line2",
-]
+#: what must agree whichever format an element set came from: every column of the tidy table
+#: but its provenance (file, line, whether the lines were synthesised from OMM fields)
+ELEMENT_COLS = [c for c in tidy.TIDY_COLUMNS if c not in ("source_file", "source_line", "lines_synthesized")]
+#: the fields an OMM record and its TLE carry (both exact): id, epoch and the mean elements
+OMM_TLE_COLS = ["norad_id", "epoch", "mean_motion_rev_per_day", "eccentricity", "inclination_deg", "raan_deg",
+                "argp_deg", "mean_anomaly_deg", "bstar_per_earth_radii", "ndot_tle_rev_per_day2",
+                "nddot_tle_rev_per_day3"]
 
 
 def test_csv_json_and_tle_text_give_identical_elements():
@@ -244,7 +233,7 @@ def test_celestrak_omm_without_lines_matches_tle():
     omm, rep = history.parse_history_file(DATA / "celestrak" / "gp_CATNR-48252.json", "omm-json")
     txt, _ = history.parse_history_file(DATA / "celestrak" / "gp_CATNR-48252.tle", "3le")
     assert rep.n_ok == 1 and bool(omm["lines_synthesized"].iloc[0]) and not bool(txt["lines_synthesized"].iloc[0])
-    for c in ELEMENT_COLS[:11]:
+    for c in OMM_TLE_COLS:
         assert omm[c].iloc[0] == txt[c].iloc[0], c
     assert omm["sma_km"].iloc[0] == pytest.approx(txt["sma_km"].iloc[0], abs=1e-6)
     # the exported lines are valid TLE lines carrying the same elements

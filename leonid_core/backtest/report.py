@@ -46,11 +46,19 @@ def prediction_matrix(pred: pd.DataFrame):
     c = pred["censor_mjd"].to_numpy(float).reshape(ids.size, n)
     truth = pred.groupby("norad_id")["truth_mjd"].first().loc[ids].to_numpy(float)
     start = pred.groupby("norad_id")["start_mjd"].first().loc[ids].to_numpy(float)
-    censor = np.where(np.isfinite(c).any(axis=1), np.nanmax(np.where(np.isfinite(c), c, -np.inf), axis=1),
-                      np.nanmax(x, axis=1))
+    # censoring epoch per object: its latest finite censor epoch, else its latest prediction
+    # (NaN when every case is censored without one; no all-NaN reduction, so no warning)
+    censor = np.where(np.isfinite(c).any(axis=1), np.max(np.where(np.isfinite(c), c, -np.inf), axis=1),
+                      _nanmax_rows(x))
     _check_censoring_reaches_truth(pred, ids, x, censor, truth)
     cp = apply_censoring(x, censor, truth)
     return ids, cp.predicted_mjd, cp.n_censored, truth, start
+
+
+def _nanmax_rows(x: np.ndarray) -> np.ndarray:
+    """``np.nanmax(x, axis=1)`` without the RuntimeWarning for all-NaN rows (NaN there)."""
+    nan = np.isnan(x)
+    return np.where(nan.all(axis=1), np.nan, np.max(np.where(nan, -np.inf, x), axis=1))
 
 
 def _check_censoring_reaches_truth(pred: pd.DataFrame, ids, x, censor, truth) -> None:

@@ -332,8 +332,12 @@ class ForecastSpaceWeather:
 
     @property
     def description(self) -> str:
+        # a method's issue is named "<method>:<MSFC issue>" (e.g. anchored:2023-11); an MSFC issue as
+        # published has no prefix
+        method, _, base = self.issue.name.rpartition(":")
+        head = f"{method} forecast (MSFC issue {base} corrected)" if method else f"MSFC forecast {self.issue.name}"
         return (
-            f"MSFC forecast {self.issue.name} (50 %, sigma {self.sigma_mode}) from {mjd_to_iso(self.start_mjd)}, "
+            f"{head} (50 %, sigma {self.sigma_mode}) from {mjd_to_iso(self.start_mjd)}, "
             f"{self.n_cases} case(s); joined to observations ({self._history_source}) to "
             f"{mjd_to_iso(self.observed.t_obs_mjd)}; mean cycle of {self.climatology.n_cycles} cycles after "
             f"{self.issue.last_month}"
