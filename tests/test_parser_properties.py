@@ -198,11 +198,19 @@ SATCAT_CSV_SEED = _seed("satcat_8rows.csv")
 SATCAT_JSON_SEED = _seed("satcat_spacetrack_4objects.json")
 
 
-def _check_satcat(path: Path) -> None:
+def _loaded(load, path: Path):
+    """``load(path)``; None when it raised the one clear error of a file that is not a table
+    at all, which must name the file."""
     try:
-        sc = load_satcat(path)
+        return load(path)
     except ValueError as exc:
         assert str(path) in str(exc)
+        return None
+
+
+def _check_satcat(path: Path) -> None:
+    sc = _loaded(load_satcat, path)
+    if sc is None:
         return
     r = sc.report
     assert r.n_read == r.n_ok + r.n_duplicates + r.n_quarantined + r.n_skipped_other
@@ -254,10 +262,8 @@ def mutated_bytes(draw, seed: bytes):
 def test_discos_parquet_damage(tmp_path_factory, blob):
     p = tmp_path_factory.mktemp("d") / "discos.parquet"
     p.write_bytes(blob)
-    try:
-        d = load_discos_cb(p)
-    except ValueError as exc:
-        assert str(p) in str(exc)
+    d = _loaded(load_discos_cb, p)
+    if d is None:
         return
     t = d.table
     # every object with a usable id has a C_B or a problem, never both
@@ -282,10 +288,8 @@ SW_CSV_REF = swf.load_sw_csv(FUZZ / "SW-All_120days.csv")
 def _check_sw(path: Path):
     """The hardening rules for one parsed space-weather file; returns the history (None when
     the file as a whole is unreadable, which must be a ValueError naming it)."""
-    try:
-        h = swf.parse_space_weather(path)
-    except ValueError as exc:
-        assert str(path) in str(exc)
+    h = _loaded(swf.parse_space_weather, path)
+    if h is None:
         return None
     r = h.report
     assert r.n_read == r.n_ok + r.n_duplicates + r.n_quarantined + r.n_skipped_other
