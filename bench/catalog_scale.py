@@ -150,22 +150,16 @@ def _proc_hwm_bytes(pid: int) -> float:
     return float("nan")
 
 
-def _wait_for(path: Path, proc: subprocess.Popen, what: str, timeout_s: float = 120.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not path.exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            raise SystemExit(f"{what} did not start (exit {proc.poll()})")
-        time.sleep(0.2)
-
-
 def start_cluster(work: Path, n_workers: int, env: dict) -> tuple[str, list[subprocess.Popen]]:
+    from flows import runtime
+
     dask_cli = str(Path(sys.executable).with_name("dask"))
     sched = work / "scheduler"
     sched.mkdir()
     procs = [subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                "--scheduler-file", str(sched / "scheduler.json")], cwd=sched, env=env,
                               stdout=subprocess.DEVNULL, stderr=open(sched / "log", "wb"))]  # noqa: SIM115
-    _wait_for(sched / "scheduler.json", procs[0], "dask scheduler")
+    runtime.wait_for_file(sched / "scheduler.json", procs[0], "dask scheduler")
     address = json.loads((sched / "scheduler.json").read_text())["address"]
     for i in range(n_workers):
         w = work / f"worker{i}"
@@ -176,18 +170,6 @@ def start_cluster(work: Path, n_workers: int, env: dict) -> tuple[str, list[subp
                                        "--name", f"w{i}", "--memory-limit", "0"], cwd=w, env=env,
                                       stdout=subprocess.DEVNULL, stderr=open(w / "log", "wb")))  # noqa: SIM115
     return address, procs
-
-
-def stop(procs: list[subprocess.Popen]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(timeout=10)
 
 
 def run(args) -> dict:
@@ -234,7 +216,7 @@ def run(args) -> dict:
             cpu = {pid: _proc_cpu_s(pid) - cpu0[pid] for pid in worker_pids}
             hwm = {pid: _proc_hwm_bytes(pid) for pid in worker_pids}
         finally:
-            stop(procs)
+            runtime.stop_processes(procs)
         compute = []
         for meta in (work / "artefacts" / "forecast").glob("*/meta.json"):
             compute.append(float(json.loads(meta.read_text()).get("compute_seconds", np.nan)))

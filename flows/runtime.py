@@ -255,6 +255,35 @@ def default_task_runner():
 
 
 # --------------------------------------------------------------------------- executors
+def wait_for_file(path, proc, what: str, timeout_s: float = 120.0) -> None:
+    """Wait until a child process ``proc`` has written ``path`` (e.g. a Dask scheduler its
+    scheduler file); RuntimeError naming ``what`` when it exits first or ``timeout_s`` passes."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while not pathlib.Path(path).exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"{what} did not start (exit {proc.poll()})")
+        time.sleep(0.2)
+
+
+def stop_processes(procs, timeout_s: float = 30.0) -> None:
+    """Stop child processes this process started (e.g. a Dask scheduler and workers): SIGTERM
+    to every one still running, then wait ``timeout_s`` for each; one that does not end is
+    killed."""
+    import subprocess
+
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=10)
+
+
 def chunks(items: Sequence[Any], size: int) -> list[list[Any]]:
     """Split ``items`` into consecutive lists of at most ``size`` (>= 1)."""
     if size < 1:

@@ -13,7 +13,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -54,26 +53,6 @@ def _sample(dst: Path) -> Path:
     return dst
 
 
-def _wait_for(path: Path, proc: subprocess.Popen, what: str, timeout_s: float = 120.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not path.exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            raise RuntimeError(f"{what} did not start (exit {proc.poll()})")
-        time.sleep(0.2)
-
-
-def _stop(procs: list[subprocess.Popen]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(timeout=10)
-
-
 def test_backtest_on_a_cluster_without_shared_filesystem_matches_local(tmp_path, s3_bucket, prefect_api):
     import distributed
 
@@ -102,7 +81,7 @@ def test_backtest_on_a_cluster_without_shared_filesystem_matches_local(tmp_path,
              "--scheduler-file", str(sched_file)],
             cwd=sched_dir, env={**base_env, "TMPDIR": str(sched_dir)},
             stdout=subprocess.DEVNULL, stderr=open(sched_dir / "log", "wb")))  # noqa: SIM115
-        _wait_for(sched_file, procs[0], "dask scheduler")
+        runtime.wait_for_file(sched_file, procs[0], "dask scheduler")
         address = json.loads(sched_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
         for i in range(2):
@@ -138,7 +117,7 @@ def test_backtest_on_a_cluster_without_shared_filesystem_matches_local(tmp_path,
         local = backtest(runtime.DirectExecutor(), **params, artefacts=str(tmp_path / "local-art"),
                          out=str(tmp_path / "local-out"))
     finally:
-        _stop(procs)
+        runtime.stop_processes(procs, timeout_s=20)
     assert all(p.poll() is not None for p in procs)
 
     assert remote["artefacts"] == url and remote["n_objects_set_up"] == len(IDS) == local["n_objects_set_up"]

@@ -206,3 +206,23 @@ def test_sigkill_of_leonid_backtest_takes_its_temporary_prefect_server_down(tmp_
             proc.kill()
         proc.wait()
         _kill_quietly(*seen.values())
+
+
+def test_stop_processes_terminates_and_kills_what_ignores_sigterm():
+    """flows.runtime.stop_processes (used for the Dask scheduler/workers a test or benchmark
+    starts): SIGTERM first; a process that ignores it is killed after the timeout."""
+    import subprocess
+    import sys
+
+    from flows.runtime import stop_processes
+
+    polite = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    stubborn = subprocess.Popen([sys.executable, "-c", "import signal, sys, time\n"
+                                 "signal.signal(signal.SIGTERM, signal.SIG_IGN); print('ready', flush=True)\n"
+                                 "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    assert stubborn.stdout.readline().strip() == "ready"
+    done = subprocess.Popen([sys.executable, "-c", "pass"])
+    done.wait()
+    stop_processes([polite, stubborn, done], timeout_s=1.0)
+    assert polite.returncode == -15 and stubborn.returncode == -9 and done.returncode == 0
+    stubborn.stdout.close()
