@@ -408,3 +408,19 @@ def test_pair_cache_samples_each_pair_once_and_changes_nothing(excerpt):
     new_pairs = long_ref.pairs["t1_mjd"] >= short_ref.pairs["t2_mjd"].max()
     assert n_long == long_ref.pairs.loc[new_pairs, "n_samples"].sum() > 0
     assert n_short == short_ref.pairs["n_samples"].sum()
+
+
+def test_coarse_sampling_of_old_pairs_only(excerpt):
+    # pairs ending at or before coarse_before_mjd: at most coarse_orbits_per_pair orbits; the rest as before
+    l1, l2 = _small(excerpt, n=16)
+    ref = instantaneous_cb(l1, l2, _sw())
+    cut = float(ref.pairs["t2_mjd"].iloc[7])
+    res = instantaneous_cb(l1, l2, _sw(), coarse_before_mjd=cut, pair_cache={})
+    old = (ref.pairs["t2_mjd"] <= cut).to_numpy()
+    cfg = CbPairConfig()
+    assert (res.pairs["n_samples"][old] <= cfg.coarse_orbits_per_pair * cfg.samples_per_orbit).all()
+    assert (ref.pairs["n_samples"][old] > cfg.coarse_orbits_per_pair * cfg.samples_per_orbit).any()
+    pd_testing = pytest.importorskip("pandas").testing
+    pd_testing.assert_frame_equal(res.pairs[~old], ref.pairs[~old])
+    # the coarse C_B of a pair is the same physics on fewer orbits: close to the full one
+    np.testing.assert_allclose(res.pairs["cb_m2_per_kg"][old], ref.pairs["cb_m2_per_kg"][old], rtol=0.05)

@@ -9,7 +9,8 @@
    its SGP4 (Brouwer) mean elements are the propagator's initial mean elements.
 4. Instantaneous C_B over the history up to the start (causal: used for the estimated
    scenarios) and over the history up to the truth (perfect knowledge, and the
-   manoeuvre check of the prediction year). An object whose prediction year shows a
+   manoeuvre check of the prediction year); each TLE pair is sampled once for both, pairs
+   ending more than ``FULL_SAMPLING_DAYS`` before the start on fewer orbits. An object whose prediction year shows a
    manoeuvre (a mean-SMA raise beyond the TLE noise, :mod:`leonid_core.drag.filtering`) is
    excluded with that reason.
 
@@ -36,6 +37,13 @@ from leonid_core.errors import LeonidError
 from leonid_core.jsonable import to_jsonable
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError, SpaceWeatherSource
 from leonid_core.timeutil import mjd_to_iso
+
+
+#: TLE pairs ending within this many days before the start (and every pair after it) are sampled
+#: on up to ``CbPairConfig.max_orbits_per_pair`` orbits; older pairs on ``coarse_orbits_per_pair``:
+#: they enter a start's C_B only through the noise / process-scatter levels of the filter, unless a
+#: C_B window (``lookback_days``) reaches further back than this
+FULL_SAMPLING_DAYS = 365.0
 
 
 class ObjectExcluded(LeonidError):
@@ -126,15 +134,17 @@ def prepare_object(
     before_start = table.iloc[: idx + 1]
     to_truth = table[table["epoch_mjd"] <= truth.truth_mjd]
     # the pairs before the start are the same in both histories: sampled once (pair_cache;
-    # a pair's physics depends only on its two element sets, so the start's C_B is unchanged)
+    # a pair's physics depends only on its two element sets, so the start's C_B is unchanged);
+    # pairs ending more than FULL_SAMPLING_DAYS before the start on fewer orbits (coarse_before_mjd)
     pair_cache: dict = {}
+    coarse = start_mjd - FULL_SAMPLING_DAYS
     try:
         inst_start = instantaneous_cb(before_start["line1"], before_start["line2"], space_weather,
                                       epoch_mjd=before_start["epoch_mjd"].to_numpy(float),
-                                      object_id=str(norad_id), pair_cache=pair_cache)
+                                      object_id=str(norad_id), pair_cache=pair_cache, coarse_before_mjd=coarse)
         inst_truth = instantaneous_cb(to_truth["line1"], to_truth["line2"], space_weather,
                                       epoch_mjd=to_truth["epoch_mjd"].to_numpy(float),
-                                      object_id=str(norad_id), pair_cache=pair_cache)
+                                      object_id=str(norad_id), pair_cache=pair_cache, coarse_before_mjd=coarse)
     except SpaceWeatherCoverageError as exc:
         raise ObjectExcluded(norad_id, f"space weather: {exc}") from None
 

@@ -13,6 +13,8 @@ class CbPairConfig:
 
     samples_per_orbit: int = 24
     max_orbits_per_pair: int = 24
+    #: orbits per pair for pairs ending before ``coarse_before_mjd`` (instantaneous_cb)
+    coarse_orbits_per_pair: int = 4
     min_interval_days: float = 0.5
     max_interval_days: float = 21.0
     #: plane-consistency threshold [deg] for element sets/pairs (mean-element noise is

@@ -155,15 +155,17 @@ class InstantaneousCb:
 # --------------------------------------------------------------------------- pair physics
 
 
-def _sample_offsets_days(dt_days: np.ndarray, period_days: np.ndarray, config: CbPairConfig):
+def _sample_offsets_days(dt_days: np.ndarray, period_days: np.ndarray, config: CbPairConfig, cap=None):
     """Per pair: sample time offsets from t1 [days].
 
     Whole orbits of length P with ``samples_per_orbit`` mid-point samples each; orbit
-    starts evenly spread over [0, dt - P]; number of orbits = clip(floor(dt/P), 1, cap).
+    starts evenly spread over [0, dt - P]; number of orbits = clip(floor(dt/P), 1, cap)
+    (``cap``: per pair, default ``config.max_orbits_per_pair``).
     With floor(dt/P) <= cap the orbits tile the interval (up to < 1 orbit of overlap).
     """
     m = config.samples_per_orbit
-    n_orb = np.clip(np.floor(dt_days / period_days), 1, config.max_orbits_per_pair).astype(int)
+    cap = config.max_orbits_per_pair if cap is None else cap
+    n_orb = np.clip(np.floor(dt_days / period_days), 1, cap).astype(int)
     frac = (np.arange(m) + 0.5) / m
     offsets = []
     for dt, p, nb in zip(dt_days, period_days, n_orb):
@@ -182,6 +184,7 @@ def instantaneous_cb(
     density_model=density_kg_m3,
     object_id: str = "",
     pair_cache: dict | None = None,
+    coarse_before_mjd: float | None = None,
 ) -> InstantaneousCb:
     """Instantaneous C_B for every pair of successive (screened) element sets.
 
@@ -206,6 +209,11 @@ def instantaneous_cb(
         start and the same history up to a later date): a pair's physics depends on
         nothing but its two element sets and those, so a cached pair is bit-identical to
         a recomputed one (tested) and each pair is sampled once.
+    coarse_before_mjd : float, optional
+        Pairs ending at or before this epoch [UTC MJD] are sampled on at most
+        ``config.coarse_orbits_per_pair`` orbits instead of ``max_orbits_per_pair`` (the
+        backtest set-up: pairs long before the start only enter the estimate through the
+        noise and process-scatter levels, :mod:`leonid_core.drag.filtering`).
 
     Returns
     -------
@@ -263,8 +271,11 @@ def instantaneous_cb(
         reason[gap] = REASON_SPACE_WEATHER_GAP
     ok = np.flatnonzero(reason == "")
     if ok.size:
+        t_end = table["epoch_mjd"].to_numpy()[i2[ok]]
+        cap = np.where(t_end <= (-np.inf if coarse_before_mjd is None else coarse_before_mjd),
+                       min(config.coarse_orbits_per_pair, config.max_orbits_per_pair), config.max_orbits_per_pair)
         phys, sgp4_bad = _cached_pair_physics(table, sats, i1[ok], i2[ok], space_weather, config, density_model,
-                                              pair_cache, line1, line2)
+                                              pair_cache, line1, line2, cap)
         for col, val in phys.items():
             pairs.loc[pairs.index[ok], col] = val
         reason[ok[sgp4_bad]] = REASON_SGP4_ERROR
@@ -354,37 +365,40 @@ def _pair_frame(table: pd.DataFrame, i1: np.ndarray, i2: np.ndarray) -> pd.DataF
     return df
 
 
-def _cached_pair_physics(table, sats, i1, i2, space_weather, config, density_model, cache, line1, line2):
-    """:func:`_pair_physics` for the pairs not in ``cache`` (None: no cache); the rest copied."""
+def _cached_pair_physics(table, sats, i1, i2, space_weather, config, density_model, cache, line1, line2, cap):
+    """:func:`_pair_physics` for the pairs not in ``cache`` (None: no cache); the rest copied.
+    ``cap``: orbits per pair (part of the cache key)."""
     if cache is None:
-        return _pair_physics(table, sats, i1, i2, space_weather, config, density_model)
+        return _pair_physics(table, sats, i1, i2, space_weather, config, density_model, cap)
     src = table["input_index"].to_numpy()
-    keys = [(line1[src[a]], line2[src[a]], line1[src[b]], line2[src[b]]) for a, b in zip(i1, i2)]
+    keys = [(line1[src[a]], line2[src[a]], line1[src[b]], line2[src[b]], int(c)) for a, b, c in zip(i1, i2, cap)]
     todo = np.array([k not in cache for k in keys], dtype=bool)
     if todo.any():
-        new, bad = _pair_physics(table, sats, i1[todo], i2[todo], space_weather, config, density_model)
+        new, bad = _pair_physics(table, sats, i1[todo], i2[todo], space_weather, config, density_model, cap[todo])
         for j, k in enumerate(np.flatnonzero(todo)):
             cache[keys[k]] = ({c: new[c][j] for c in _PHYS_COLS}, bool(bad[j]))
     cols = {c: np.array([cache[k][0][c] for k in keys], dtype=float) for c in _PHYS_COLS}
     return cols, np.array([cache[k][1] for k in keys], dtype=bool)
 
 
-def _pair_physics(table, sats, i1, i2, space_weather, config, density_model):
-    """Vectorised physics for pairs (i1[k], i2[k]) in chunks; returns (columns, sgp4_bad)."""
+def _pair_physics(table, sats, i1, i2, space_weather, config, density_model, cap=None):
+    """Vectorised physics for pairs (i1[k], i2[k]) in chunks; returns (columns, sgp4_bad).
+    ``cap``: orbits per pair (default ``config.max_orbits_per_pair``)."""
     n = i1.size
+    cap = np.full(n, config.max_orbits_per_pair) if cap is None else np.asarray(cap)
     cols = {c: np.full(n, np.nan) for c in _PHYS_COLS}
     sgp4_bad = np.zeros(n, dtype=bool)
     zero = {}
     for s0 in range(0, n, config.chunk_pairs):
         sl = slice(s0, min(n, s0 + config.chunk_pairs))
-        out, bad = _pair_chunk(table, sats, i1[sl], i2[sl], space_weather, config, density_model, zero)
+        out, bad = _pair_chunk(table, sats, i1[sl], i2[sl], space_weather, config, density_model, zero, cap[sl])
         for c in cols:
             cols[c][sl] = out[c]
         sgp4_bad[sl] = bad
     return cols, sgp4_bad
 
 
-def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_cache):
+def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_cache, cap):
     t = table["epoch_mjd"].to_numpy()
     a_km = table["a_km"].to_numpy()
     mu = sats[0].mu  # km^3/s^2 (WGS-72, consistent with SGP4's a)
@@ -392,7 +406,7 @@ def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_
     dt = t2 - t1
     a1, a2 = a_km[i1], a_km[i2]
     period_days = 2.0 * np.pi * np.sqrt(a1**3 / mu) / SECONDS_PER_DAY
-    offsets = _sample_offsets_days(dt, period_days, config)
+    offsets = _sample_offsets_days(dt, period_days, config, cap)
     npair = i1.size
     sizes = np.array([o.size for o in offsets])
     pair_of = np.repeat(np.arange(npair), sizes)
