@@ -252,3 +252,27 @@ def test_osculating_radius_matches_sgp4_orbit_mean():
             assert abs(r_sgp4 - a) > 0.5  # the effect is real (km-level), not vacuous
             checked += 1
     assert checked >= 6
+
+
+def test_periodic_rule_for_near_circular_orbits_matches_converged_quadrature():
+    """The default 12-node periodic rule (e < 0.003) against Gauss-Legendre 64: the same decay
+    in NRLMSISE-00 with real daily space weather to well within the step-size error, and exact
+    for harmonics of E below 12 (it is the trapezoid rule of a periodic integrand)."""
+    from leonid_core.dynamics.orbit_average import PERIODIC_NODES, periodic_eccentric_anomaly
+    from leonid_core.io.spaceweather_files import latest_history
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+
+    E, w = periodic_eccentric_anomaly(PERIODIC_NODES)
+    for k in range(1, PERIODIC_NODES):
+        assert abs(np.sum(w * np.cos(k * E))) < 1e-14 and abs(np.sum(w * np.sin(k * E))) < 1e-14
+    assert abs(np.sum(w * np.cos(PERIODIC_NODES * E)) + 1.0) < 1e-12  # aliasing starts at n (not vacuous)
+    sw = HistoricalSpaceWeather(latest_history())
+    el = MeanElements.from_perigee_apogee(395.0, 410.0, 51.6)  # e = 0.0011
+    t0 = 58850.0  # 2020-01-06
+    default = propagate(el, t0, 0.02, sw, max_days=2000.0)
+    assert default.status[0] == "deorbited"
+    ref = propagate(el, t0, 0.02, sw, max_days=2000.0, n_quadrature=64)
+    gl16 = propagate(el, t0, 0.02, sw, max_days=2000.0, n_quadrature=16)
+    life = default.deorbit_mjd[0] - t0
+    assert abs(default.deorbit_mjd[0] - ref.deorbit_mjd[0]) < 2e-4 * life  # GL16 (the former default):
+    assert abs(gl16.deorbit_mjd[0] - ref.deorbit_mjd[0]) < 2e-4 * life  # the same bound

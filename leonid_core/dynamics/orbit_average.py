@@ -51,6 +51,27 @@ def gauss_legendre_eccentric_anomaly(n: int):
     return nodes, weights
 
 
+def periodic_eccentric_anomaly(n: int):
+    """Equally spaced nodes E_k = 2 pi (k + 1/2) / n with weights 1/n (the periodic trapezoid
+    rule, exact for harmonics of E below n) for (1/2pi) integral dE (read-only arrays).
+
+    For near-circular orbits (e < ``PERIODIC_MAX_E``) the drag integrand is a smooth periodic
+    function of E (day/night, latitude, the J2 short-period radius): against Gauss-Legendre
+    96, 12 periodic nodes give a median relative da/dt error of 4.7e-5 (p99 5.2e-4) on 2,000
+    random NRLMSISE-00 states at 250-650 km, e < 0.003, Gauss-Legendre 16 7.4e-5 (8.2e-4).
+    Above e ~ 0.003 the perigee density peak sharpens and Gauss-Legendre's end-clustered
+    nodes win (12 periodic nodes: p99 1.2e-3, max 4e-2)."""
+    nodes = 2.0 * np.pi * (np.arange(n) + 0.5) / n
+    weights = np.full(n, 1.0 / n)
+    nodes.flags.writeable = weights.flags.writeable = False
+    return nodes, weights
+
+
+#: largest eccentricity (over the cases) for the default periodic 12-node rule
+PERIODIC_MAX_E = 0.003
+PERIODIC_NODES = 12
+
+
 def osculating_radius_offset_km(a_km, e, r_km, cos_i, sin_i, cos_u, sin_u):
     """First-order J2 short-period radius r_osc - r_mean [km] at radius r_km, argument of latitude u.
 

@@ -49,7 +49,10 @@ from leonid_core.dynamics.atmosphere import density_kg_m3, ensure_native_switche
 from leonid_core.constants import DEORBIT_ALTITUDE_KM, OMEGA_EARTH_RAD_S, R_EARTH_KM, SECONDS_PER_DAY
 from leonid_core.dynamics.orbit_average import (
     averaged_rates,
+    PERIODIC_MAX_E,
+    PERIODIC_NODES,
     gauss_legendre_eccentric_anomaly,
+    periodic_eccentric_anomaly,
     j2_secular_rates_nb,
     quadrature_points,
     rates_nrlmsise00,
@@ -114,13 +117,14 @@ class _Rhs:
     """
 
     def __init__(self, space_weather: SpaceWeatherSource, n_quadrature: int, density_model, omega_atm_rad_s,
-                 short_period_radius: bool = True, density_factor=None):
+                 short_period_radius: bool = True, density_factor=None, periodic_nodes: bool = False):
         self.short_period_radius = bool(short_period_radius)
         self.density_factor = density_factor
         self.sw = space_weather
         self.density = density_model
         self.omega = float(omega_atm_rad_s)
-        self.E, self.w = gauss_legendre_eccentric_anomaly(n_quadrature)
+        rule = periodic_eccentric_anomaly if periodic_nodes else gauss_legendre_eccentric_anomaly
+        self.E, self.w = rule(n_quadrature)
         self.cosE, self.sinE = np.cos(self.E), np.sin(self.E)
         self.native = native_nrlmsise00() if density_model is density_kg_m3 else None
         self.n_density_calls = 0
@@ -279,7 +283,10 @@ def propagate(
         Maximum propagation duration [days]; cases still above the threshold end with
         status ``max_duration``.
     n_quadrature : int, optional
-        Gauss-Legendre points per orbit; default 16 for e < 0.02, 32 up to 0.06, else 48.
+        Gauss-Legendre points per orbit; default: 12 equally spaced (periodic trapezoid)
+        points when every case has e < 0.003 (as accurate for near-circular orbits,
+        :func:`~leonid_core.dynamics.orbit_average.periodic_eccentric_anomaly`), else
+        Gauss-Legendre 16 for e < 0.02, 32 up to 0.06, else 48.
     max_dh_km : float
         Largest mean SMA decrease allowed per step (step-size control).
     max_angle_rad : float
@@ -336,12 +343,15 @@ def propagate(
         raise ValueError("initial perigee is below the Earth's surface")
     if np.any(cb_scaled < 0) or np.any(~np.isfinite(cb_scaled)):
         raise ValueError("C_B * scale must be finite and >= 0")
+    periodic = False
     if n_quadrature is None:
         emax = float(np.max(e0))
-        n_quadrature = 16 if emax < 0.02 else (32 if emax < 0.06 else 48)
+        periodic = emax < PERIODIC_MAX_E
+        n_quadrature = PERIODIC_NODES if periodic else (16 if emax < 0.02 else (32 if emax < 0.06 else 48))
 
     control = None if propulsion is None else propulsion.controller(n_cases)
-    rhs = _Rhs(space_weather, n_quadrature, density_model, omega_atm_rad_s, short_period_radius, density_factor)
+    rhs = _Rhs(space_weather, n_quadrature, density_model, omega_atm_rad_s, short_period_radius, density_factor,
+               periodic_nodes=periodic)
     src_step = float(getattr(space_weather, "max_step_days", np.inf))
     step_cap_days = min(max_step_days, src_step, max_days)
     cov_lo, cov_hi = getattr(space_weather, "coverage_mjd", (-np.inf, np.inf))
