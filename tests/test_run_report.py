@@ -43,8 +43,13 @@ def test_all_scenarios_summary_has_one_entry_each_and_no_single_scenario_on_top(
 
 
 def test_headings_and_example_object():
-    assert rr.figure_heading("historical_calibration") == "Historical conditions: calibration"
+    assert rr.figure_heading("historical_calibration") == \
+        "Historical conditions: percentile histogram and calibration curve"
+    assert rr.figure_heading("perfect_scores") == "Perfect knowledge: CRPS and median-error histograms"
     assert rr.figure_heading("example_propagation") == "Example propagation"
+    assert rr.figure_heading("test_set_sma_traces") == "Test set: mean SMA altitude over each prediction year"
+    assert rr.figure_heading("historical_new_plot") == "Historical conditions: new plot"
+    assert rr.figure_heading("something_else") == "Something else"
     rows = [{"norad_id": 3, "crps_days": 1.0}, {"norad_id": 1, "crps_days": 5.0}, {"norad_id": 2, "crps_days": 9.0}]
     assert rr.example_object(rows) == 1
     assert rr.exclusions([{"item": "4814:historical:0.1", "reason": "r", "stage": "propagate"},
@@ -96,3 +101,16 @@ def test_lookback_study_written_from_the_score_artefacts(tmp_path):
     assert not (tmp_path / "lookback_study.png").exists()
     empty = tmp_path / "empty"
     assert write_lookback_study(store, empty, runs[2:], figures=True) == [] and not empty.exists()
+
+
+def test_report_header_names_the_outputs_and_spells_parameters_as_json():
+    """The report's top: output folder, report artifact, and the parameters as the run's
+    Parameters tab and `leonid trigger --param` spell them (JSON, not Python reprs)."""
+    summary = {"out": "/o", "histories": "/h", "artefacts": "/a", "space_weather": {"space_weather_file": "/sw"},
+               "parameters": {"scenarios": ["historical"], "figures": True, "discos": None, "cb_source": "tle",
+                              "norad_ids": [4814, 42775], "cases": 5}}
+    text = rr.report_header(summary, "backtest-report")
+    assert "**Output folder:** `/o`" in text and "**Report artifact:** `backtest-report`" in text
+    for row in ('| scenarios | `["historical"]` |', "| figures | `true` |", "| discos | `null` |",
+                "| cb_source | `tle` |", "| norad_ids | `[4814, 42775]` |", "| cases | `5` |"):
+        assert row in text, (row, text)

@@ -8,6 +8,7 @@ tables meant for people (Table 2 markdown, the Prefect artifacts) are rounded he
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -188,7 +189,8 @@ def report_header(summary: Mapping[str, Any], report_key: str) -> str:
              f"**Histories:** `{summary.get('histories')}`  ", f"**Artefact store:** `{summary.get('artefacts')}`  ",
              f"**Space weather:** `{summary.get('space_weather', {}).get('space_weather_file')}`", "",
              "## Parameters", "", "| parameter | value |", "|---|---|"]
-    lines += [f"| {k} | `{v}` |" for k, v in p.items()]
+    # values as JSON, as the run's Parameters tab and `leonid trigger --param KEY=VALUE` spell them
+    lines += [f"| {k} | `{v if isinstance(v, str) else json.dumps(v)}` |" for k, v in p.items()]
     counts = summary.get("stages", {})
     if counts:
         lines += ["", "## Artefacts", "", "| stage | computed | reused |", "|---|---|---|"]
@@ -198,9 +200,24 @@ def report_header(summary: Mapping[str, Any], report_key: str) -> str:
     return "\n".join(lines)
 
 
+#: what each figure of a run shows (by file stem, after a scenario prefix)
+FIGURE_TITLES = {
+    "calibration": "percentile histogram and calibration curve",
+    "scores": "CRPS and median-error histograms",
+    "dispersion_sweep": "dispersion sweep",
+    "cb_comparison": "TLE vs DISCOS C_B",
+    "example_propagation": "Example propagation",
+    "lookback_study": "Lookback study (C_B window x dispersion)",
+    "test_set_sma_traces": "Test set: mean SMA altitude over each prediction year",
+    "test_set_characteristics": "Test set: object types and start orbits",
+}
+
+
 def figure_heading(stem: str) -> str:
-    """``historical_calibration`` -> ``Historical conditions: calibration``."""
+    """``historical_calibration`` -> ``Historical conditions: percentile histogram and calibration
+    curve``; an unknown stem reads as words."""
     for s, title in SCENARIO_TITLES.items():
         if stem.startswith(s + "_"):
-            return f"{title}: {stem[len(s) + 1:].replace('_', ' ')}"
-    return stem.replace("_", " ").capitalize()
+            rest = stem[len(s) + 1:]
+            return f"{title}: {FIGURE_TITLES.get(rest, rest.replace('_', ' '))}"
+    return FIGURE_TITLES.get(stem) or stem.replace("_", " ").capitalize()
