@@ -395,6 +395,27 @@ class PrefectExecutor:
     def __init__(self):
         self._progress: dict[str, Any] = {}
         self._expected: dict[str, int] = {}
+        self._announced = False
+
+    def _announce_runner(self, stage: str) -> None:
+        """Once per run, before the first tasks: say which task runner runs them. A local Dask
+        cluster starts only with the first submitted task, and its workers import the pipeline
+        before that task begins, so the run page shows no task for a while: the log says why."""
+        if self._announced:
+            return
+        self._announced = True
+        from prefect.context import FlowRunContext
+
+        ctx = FlowRunContext.get()
+        runner = getattr(ctx, "task_runner", None)
+        name = type(runner).__name__ if runner is not None else "the flow's task runner"
+        extra = ""
+        if "Dask" in name:
+            address = getattr(runner, "address", None)
+            extra = (f" at {address}" if address else
+                     " (a local cluster starts now: its worker processes start and import the pipeline "
+                     "before the first task begins)")
+        self.logger().info("%s: submitting the first tasks to %s%s", stage, name, extra)
 
     def expect(self, stage: str, n_items: int) -> None:
         """Announce how many artefacts of ``stage`` this run will handle in all (e.g. objects x
@@ -434,6 +455,7 @@ class PrefectExecutor:
             names = [label]
         else:
             names = [f"{prefix}batch {i}/{len(batches)}: {item_list(b)}" for i, b in enumerate(batches, 1)]
+        self._announce_runner(step.stage)
         futures = [task.submit(store, b, label=name) for b, name in zip(batches, names)]
         progress = self._stage_progress(step.stage, len(items), progress_key, progress_description)
         return gather_steps(futures, counter, stage=step.stage, progress=progress,

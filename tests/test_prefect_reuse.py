@@ -63,3 +63,24 @@ def test_reused_tasks_are_cached_in_prefect(tmp_path, prefect_api):
     assert {s.name for s in states[1].values()} == {"Cached"}
     assert all(s.is_completed() and "demo-orbit/" in s.message for s in states[1].values())
     assert {s.name for s in states[2].values()} == {"Completed"}  # refresh: recomputed, not Cached
+
+
+def test_the_run_log_says_which_task_runner_runs_the_first_tasks(monkeypatch):
+    """Before the first tasks of a run, one log line names the task runner: on a local Dask
+    cluster the run page shows no task while the workers start, and the log says why."""
+    from types import SimpleNamespace
+
+    from prefect_dask import DaskTaskRunner
+
+    from flows.runtime import PrefectExecutor
+
+    for runner, expected in ((DaskTaskRunner(), "a local cluster starts now"),
+                             (DaskTaskRunner(address="tcp://10.0.0.5:8786"), "at tcp://10.0.0.5:8786")):
+        monkeypatch.setattr("prefect.context.FlowRunContext.get", lambda r=runner: SimpleNamespace(task_runner=r))
+        messages: list[str] = []
+        ex = PrefectExecutor()
+        monkeypatch.setattr(ex, "logger", lambda: SimpleNamespace(info=lambda fmt, *a: messages.append(fmt % a)))
+        ex._announce_runner("ingest")
+        ex._announce_runner("cb")  # once per run
+        assert len(messages) == 1 and messages[0].startswith("ingest: submitting the first tasks to DaskTaskRunner")
+        assert expected in messages[0], messages
