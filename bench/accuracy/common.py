@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from leonid_core.backtest.predict import setup_from_artefact
+from leonid_core.backtest.setup import setup_from_artefact
 
 TABLES = ("sets_to_start", "pairs_to_start", "sets_to_truth", "pairs_to_truth")
 
