@@ -49,9 +49,9 @@ from leonid_core.dynamics.propagator import STATUS_DEORBITED, propagate  # noqa:
 from leonid_core.io.msfc_files import default_archive  # noqa: E402
 from leonid_core.timeutil import mjd_to_datetime64  # noqa: E402
 
-SWEEP = {"perfect": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2],
+SWEEP = {"perfect": [0.0, 0.02, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15, 0.2],
          "historical": [0.0, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5],
-         "predictive": [0.1, 0.25]}
+         "predictive": [0.1, 0.25, 0.4]}
 N_CASES = 20
 GRID = np.exp(np.linspace(np.log(1 / 1.65), np.log(1.65), 21))  # covers d <= 0.6
 
@@ -91,6 +91,48 @@ def cases_from_grid(setup, scenario, d, t_grid, cb, censor_mjd) -> pd.DataFrame:
     })[PREDICTION_COLUMNS]
 
 
+def predictive_sweep(setup, correction, ds, n_cases):
+    """The predictive cases of every d in ``ds`` from ONE batched propagation: the Sobol flux
+    multiples k are the same for every d (only the scales differ), so the forecast source, the
+    causal C_B and the propagation are shared; each case is propagated exactly as
+    predict_object does (per-case steps, the same space weather) -> {d: predictions}."""
+    from leonid_core.backtest.predict import scenario_space_weather
+    from leonid_core.spaceweather.known_at_start import known_at_start_source
+
+    cases = [sample_cases(setup.norad_id, "predictive", n_cases, d) for d in ds]
+    for c in cases[1:]:
+        assert np.array_equal(c.flux_k, cases[0].flux_k)
+    try:
+        sw = scenario_space_weather("predictive", history(), setup.start_mjd, cases[0].flux_k, default_archive(),
+                                    SOLAR_FORECAST)
+    except ValueError as exc:
+        raise ObjectExcluded(setup.norad_id, str(exc)) from None
+    known = known_at_start_source(history(), sw, setup.start_mjd)
+    cb = cb_for_scenario(setup, "predictive", 30.0, correction, observed_sw() if correction else None,
+                         known_at_start=known)
+    n = cases[0].n_cases
+    # trajectory j * n + i is case i of d_j: its k is flux_k[i] of sw (the case index), its scale d_j's
+    res = propagate(setup.elements, setup.start_mjd, cb.cb_m2_per_kg, sw, scale=np.concatenate([c.scale for c in cases]),
+                case=np.tile(np.arange(n), len(ds)), max_days=DEFAULT_MAX_DURATION_FACTOR * setup.remaining_days,
+                stop_at_coverage_end=True, density_factor=correction)
+    out = {}
+    for j, (d, c) in enumerate(zip(ds, cases)):
+        sl = slice(j * n, (j + 1) * n)
+        dep = res.status[sl] == STATUS_DEORBITED
+        pm = np.where(dep, res.deorbit_mjd[sl], np.nan)
+        out[d] = pd.DataFrame({
+            "norad_id": np.full(n, setup.norad_id, np.int64), "scenario": "predictive", "dispersion": float(d),
+            "case": np.arange(n, dtype=np.int64), "scale": c.scale, "flux_k": c.flux_k,
+            "predicted_epoch": mjd_to_datetime64(pm), "predicted_mjd": pm, "status": res.status[sl].astype(str),
+            "censor_mjd": np.where(dep, np.nan, res.final_mjd[sl]),
+            "truth_epoch": mjd_to_datetime64(np.full(n, setup.truth_mjd)), "truth_mjd": setup.truth_mjd,
+            "start_epoch": mjd_to_datetime64(np.full(n, setup.start_mjd)), "start_mjd": setup.start_mjd,
+            "cb_m2_per_kg": cb.cb_m2_per_kg, "cb_sigma_m2_per_kg": cb.cb_sigma_m2_per_kg,
+            "cb_lookback_days": float(cb.lookback_days) if cb.lookback_days is not None else np.nan,
+        })[PREDICTION_COLUMNS]
+    return out
+
+
 def summary_row(pred: pd.DataFrame) -> dict:
     _, s = score_predictions(pred)
     keep = ("n_objects", "median_crps_days", "median_crps_pct", "p90_crps_days", "median_error_days", "cvm")
@@ -108,12 +150,9 @@ def run_method(setups, method, coef_for, scenarios, out, log, tag):
             corr = None if method == "seed" else SolarDensityCorrection.from_coefficients(coef_for[nid])
             try:
                 if scenario == "predictive":
-                    for d in SWEEP[scenario]:
-                        p = predict_object(s, scenario, d, 100 if args_cases is None else args_cases, history(),
-                                           archive=default_archive(), solar_forecast=SOLAR_FORECAST,
-                                           cb_method="seed" if corr is None else "solar-corrected",
-                                           coefficients=None if corr is None else corr.coefficients)
-                        preds[d].append(p.predictions)
+                    for d, p in predictive_sweep(s, corr, SWEEP[scenario],
+                                                 100 if args_cases is None else args_cases).items():
+                        preds[d].append(p)
                 else:
                     t, cb, cmjd = grid_crossings(s, scenario, corr)
                     for d in SWEEP[scenario]:

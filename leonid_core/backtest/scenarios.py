@@ -30,14 +30,17 @@ SCENARIO_TITLES = {"perfect": "Perfect knowledge", "historical": "Historical con
                    "predictive": "Fully predictive"}
 
 #: ``--dispersion auto`` / ``dispersions=[]``: the drag dispersion d [a FRACTION] per C_B method
-#: and scenario, chosen by the Cramer-von Mises score of the rank percentiles on the 90 shared
-#: objects (2026-12-15 sweeps, bench/accuracy/table2_oos.py; README "Measured results").
-#: Historical: re-swept for both methods out of sample (seed CvM 0.408 at 35 %, solar-corrected
-#: 0.408 at 25 %). Perfect and predictive: the issue-5 sweep of the seed method (CvM-optimal 5 %
-#: and 25 %), not re-swept for the solar-corrected method or the anchored solar forecast.
+#: and scenario, chosen by the Cramer-von Mises score of the rank percentiles on the 90 backtested
+#: shared objects, out of sample (the correction's exponent fitted without the object, 5-fold by
+#: object; bench/accuracy/table2_oos.py and table2_collect.py, README "Accuracy beyond the seed"):
+#: perfect (2026-12-19, 21 cases, sweep 0-20 %): seed 5 % (CvM 1.443), solar-corrected 2 % (2.131;
+#: at the former 5 %: 3.090); historical (2026-12-15, sweep 0-50 %): seed 35 % (0.408),
+#: solar-corrected 25 % (0.408); predictive (2026-12-19, the default solar-cycle forecast and the
+#: C_B as known at the start, 21 cases, sweep 10/25/40 %): seed 40 % (1.000; at 25 %: 1.176),
+#: solar-corrected 25 % kept (the 2026-12-15 value: its 2026-12-19 sweep did not finish in time).
 AUTO_DISPERSION: dict[str, dict[str, float]] = {
-    "solar-corrected": {"perfect": 0.05, "historical": 0.25, "predictive": 0.25},
-    "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.25},
+    "solar-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.25},
+    "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.40},
 }
 #: where AUTO_DISPERSION comes from (shown in reports next to an auto d)
 AUTO_DISPERSION_SOURCE = "CvM-calibrated on the shared decayed objects (leonid_core.backtest.scenarios)"
@@ -69,8 +72,9 @@ DEFAULT_LEAD_DAYS = 365.0
 
 #: dispersed cases of an operational forecast (``leonid forecast``, the forecast flow)
 DEFAULT_FORECAST_CASES = 100
-#: drag dispersion d of an operational forecast [fraction]: the predictive scenario's auto d (the
-#: CvM-calibrated value, the same for both C_B methods). Measured on the shared set at 2024-01-01
+#: drag dispersion d of an operational forecast [fraction]: the predictive scenario's auto d of the
+#: 2026-12-15 calibration (kept when the backtest's predictive d was re-swept on 2026-12-19: the
+#: operational band was measured at this d). Measured on the shared set at 2024-01-01
 #: (bench/forecast_target.py, 50 cases, msfc + seed): d 0.10 -> 82.1 % of true crossings inside
 #: p05..p95, d 0.25 -> 87.4 % (README "Operational forecast at 2024-01-01").
 DEFAULT_FORECAST_DISPERSION = 0.25
