@@ -37,9 +37,9 @@ SCENARIO_TITLES = {"perfect": "Perfect knowledge", "historical": "Historical con
 #: at the former 5 %: 3.090); historical (2026-12-15, sweep 0-50 %): seed 35 % (0.408),
 #: solar-corrected 25 % (0.408); predictive (2026-12-19, the default solar-cycle forecast and the
 #: C_B as known at the start, 21 cases, sweep 10/25/40 %): seed 40 % (1.000; at 25 %: 1.176),
-#: solar-corrected 25 % kept (the 2026-12-15 value: its 2026-12-19 sweep did not finish in time).
+#: solar-corrected 40 % (0.935; at 25 %: 1.293). Both predictive optima lie at the sweep's edge.
 AUTO_DISPERSION: dict[str, dict[str, float]] = {
-    "solar-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.25},
+    "solar-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.40},
     "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.40},
 }
 #: where AUTO_DISPERSION comes from (shown in reports next to an auto d)
