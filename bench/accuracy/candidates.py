@@ -30,13 +30,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import load_setups, observed_sw  # noqa: E402
+from common import drift_folds, drift_rows, load_setups, observed_sw  # noqa: E402
 
-from leonid_core.drag.correction_fit import object_folds, time_folds  # noqa: E402
-from leonid_core.drag.filtering import estimate_cb  # noqa: E402
 
 LOOKBACK = 30.0
 TERMS = ("F81", "daily", "ap", "a1", "b1", "a2", "b2")
@@ -86,21 +83,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out)
     setups = load_setups()
-    rows = []
-    for nid, s in setups.items():
-        w = estimate_cb(s.inst_to_start, at_mjd=s.start_mjd, lookback_days=LOOKBACK)
-        yr = estimate_cb(s.inst_to_truth, at_mjd=s.truth_mjd, lookback_days=s.remaining_days)
-        if not (w.converged and yr.converged):
-            continue
-        d = term_means(s.start_mjd - LOOKBACK, s.start_mjd) - term_means(s.start_mjd, s.truth_mjd)
-        rows.append({"norad_id": nid, "start_mjd": s.start_mjd, "truth_mjd": s.truth_mjd,
-                     "y": np.log(w.cb_m2_per_kg / yr.cb_m2_per_kg), **dict(zip(TERMS, d))})
-    df = pd.DataFrame(rows)
+    df = drift_rows(setups, LOOKBACK, lambda s: dict(zip(
+        TERMS, term_means(s.start_mjd - LOOKBACK, s.start_mjd) - term_means(s.start_mjd, s.truth_mjd))))
     n = len(df)
-    y = df["y"].to_numpy()
-    fold = object_folds(n, 5)
-    split = float(np.sort(df["truth_mjd"])[n // 2])
-    tf = time_folds(df["truth_mjd"], df["start_mjd"], [split])[0]
+    y, fold, split, tf = drift_folds(df)
     res = {"n_objects": n, "seed": stats(y), "time_split_truth_mjd": split, "sets": {}}
     print(f"{n} objects; seed: median ln r {np.median(y):+.3f}, median |ln r| {np.median(np.abs(y)):.3f}")
     global fit

@@ -85,3 +85,31 @@ def object_folds(ids, k: int = 5, seed: int = 11) -> np.ndarray:
     fold = np.empty(len(ids), int)
     fold[perm] = np.arange(len(ids)) % k
     return fold
+
+
+def drift_rows(setups: dict, lookback_days: float, terms) -> pd.DataFrame:
+    """One row per object whose window C_B and final-year C_B both converged: ``y`` =
+    ln(C_B of the ``lookback_days`` before the start / C_B from the start to the truth), the
+    object's dates, and the regressors ``terms(setup)`` returns (a dict)."""
+    from leonid_core.drag.filtering import estimate_cb
+
+    rows = []
+    for nid, s in setups.items():
+        w = estimate_cb(s.inst_to_start, at_mjd=s.start_mjd, lookback_days=lookback_days)
+        yr = estimate_cb(s.inst_to_truth, at_mjd=s.truth_mjd, lookback_days=s.remaining_days)
+        if not (w.converged and yr.converged):
+            continue
+        rows.append({"norad_id": nid, "start_mjd": s.start_mjd, "truth_mjd": s.truth_mjd,
+                     "y": np.log(w.cb_m2_per_kg / yr.cb_m2_per_kg), **terms(s)})
+    return pd.DataFrame(rows)
+
+
+def drift_folds(df: pd.DataFrame, n_folds: int = 5):
+    """(y, object folds, the median truth date, the by-time fold split there) of ``drift_rows``:
+    the by-object k-fold and the train-before / test-after split every candidate is scored on."""
+    from leonid_core.drag.correction_fit import object_folds
+    from leonid_core.drag.correction_fit import time_folds as split_by_time
+
+    y = df["y"].to_numpy()
+    split = float(np.sort(df["truth_mjd"])[len(df) // 2])
+    return y, object_folds(len(df), n_folds), split, split_by_time(df["truth_mjd"], df["start_mjd"], [split])[0]

@@ -24,13 +24,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import load_setups, observed_sw  # noqa: E402
+from common import drift_folds, drift_rows, load_setups, observed_sw  # noqa: E402
 
-from leonid_core.drag.correction_fit import object_folds, time_folds  # noqa: E402
-from leonid_core.drag.filtering import estimate_cb  # noqa: E402
 
 ALT = np.arange(250.0, 701.0, 25.0)
 F = np.arange(60.0, 301.0, 10.0)
@@ -72,22 +69,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench/accuracy/results")
     args = ap.parse_args(argv)
     tables = [response_table(51544.5 + 365.25 * (k + 0.5) / 4) for k in range(4)]
-    rows = []
-    for nid, s in load_setups().items():
-        w = estimate_cb(s.inst_to_start, at_mjd=s.start_mjd, lookback_days=30.0)
-        yr = estimate_cb(s.inst_to_truth, at_mjd=s.truth_mjd, lookback_days=s.remaining_days)
-        if not (w.converged and yr.converged):
-            continue
+
+    def terms(s):
         sw_, pw = term_mean(s.start_mjd - 30.0, s.start_mjd, s.inst_to_start.sets, tables)
         sy, py = term_mean(s.start_mjd, s.truth_mjd, s.inst_to_truth.sets, tables)
-        rows.append({"norad_id": nid, "start_mjd": s.start_mjd, "truth_mjd": s.truth_mjd,
-                     "y": np.log(w.cb_m2_per_kg / yr.cb_m2_per_kg), "S": sw_ - sy, "F81": pw - py})
-    df = pd.DataFrame(rows)
+        return {"S": sw_ - sy, "F81": pw - py}
+
+    df = drift_rows(load_setups(), 30.0, terms)
     n = len(df)
-    y = df["y"].to_numpy()
-    fold = object_folds(n, 5)
-    split = float(np.sort(df["truth_mjd"])[n // 2])
-    tf = time_folds(df["truth_mjd"], df["start_mjd"], [split])[0]
+    y, fold, split, tf = drift_folds(df)
     res = {"n_objects": n, "S_at_450km_per_ln_F": float(np.polyfit(np.log(F), tables[0][ALT.tolist().index(450.0)], 1)[0])}
     for term in ("F81", "S"):
         x = df[term].to_numpy()
