@@ -200,6 +200,18 @@ def _post(api: str, path: str, body: dict) -> list:
     return r.json()
 
 
+def _run_logs(api: str, flow_run_id: str) -> list[str]:
+    """Every log message of a flow run, oldest first: /logs/filter returns at most the server's
+    default limit (200) per call, and a Dask-runner backtest writes more than that, so page."""
+    out: list[str] = []
+    while True:
+        page = _post(api, "/logs/filter", {"logs": {"flow_run_id": {"any_": [flow_run_id]}},
+                                           "sort": "TIMESTAMP_ASC", "offset": len(out), "limit": 200})
+        out += [lg["message"] for lg in page]
+        if len(page) < 200:
+            return out
+
+
 @pytest.mark.slow
 def test_backtest_deployment_through_the_rest_api(tmp_path):
     """Issue 16 through the REST API of a real server, runs executed on the Dask task runner
@@ -281,15 +293,20 @@ def test_backtest_deployment_through_the_rest_api(tmp_path):
         for nid in ("4814", "42775"):  # the names list the objects
             assert any(nid in n.split(": ")[-1] for n in batches if n.startswith("propagate")), stage_tasks
 
-        logs = _post(api, "/logs/filter", {"logs": {"flow_run_id": {"any_": [runs[1]["flow_run_id"]]}}})
-        out_lines = [lg["message"] for lg in logs if "outputs in" in lg["message"]]
-        assert out_lines, [lg["message"] for lg in logs]
+        deadline = time.monotonic() + 30  # the run's last lines reach the API after its final state
+        while True:
+            logs = _run_logs(api, runs[1]["flow_run_id"])
+            out_lines = [m for m in logs if "outputs in" in m]
+            if out_lines or time.monotonic() > deadline:
+                break
+            time.sleep(1.0)
+        assert out_lines, (len(logs), logs[-20:])
         folder = out_lines[-1].split("outputs in ")[1].split(" (")[0]
         assert str(art) in folder and (pathlib.Path(folder) / "summary.json").is_file()
         summary = json.loads((pathlib.Path(folder) / "summary.json").read_text())
         assert summary["scenarios"]["historical"]["dispersion_choice"] == "auto"
         assert summary["dispersion"] == 0.25  # the UI's default d is the CLI's auto d
-        cached_logs = [lg["message"] for lg in logs if "reused" in lg["message"]]
+        cached_logs = [m for m in logs if "reused" in m]
         assert cached_logs
 
         # every --refresh stage name is a valid parameter: all four stages recompute (none Cached,
@@ -298,8 +315,7 @@ def test_backtest_deployment_through_the_rest_api(tmp_path):
         assert third["state"] == "COMPLETED"
         refreshed = task_states(third)
         assert {n: s for n, s in refreshed.items() if n in stage_tasks} == dict.fromkeys(stage_tasks, "Completed")
-        logs3 = [lg["message"] for lg in _post(api, "/logs/filter",
-                                               {"logs": {"flow_run_id": {"any_": [third["flow_run_id"]]}}})]
+        logs3 = _run_logs(api, third["flow_run_id"])
         assert any("refresh forecast: a backtest has no forecast stage" in m for m in logs3), logs3
         assert any("computed artefact propagate/" in m for m in logs3)
 
