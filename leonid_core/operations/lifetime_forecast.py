@@ -83,10 +83,10 @@ class LifetimeForecast:
         out = {
             "norad_id": self.norad_id, "at": mjd_to_iso(self.at_mjd), "element_set_epoch": mjd_to_iso(self.epoch_mjd),
             "cb_m2_per_kg": self.cb_m2_per_kg, "cb_source": self.cb_source,
-            "cb_sigma_m2_per_kg": self.cb_sigma_m2_per_kg if np.isfinite(self.cb_sigma_m2_per_kg) else None,
+            "cb_sigma_m2_per_kg": _finite_or_none(self.cb_sigma_m2_per_kg),
             "n_cases": int(d.size), "nominal_deorbit": mjd_to_iso(d[0])[:10] if fin[0] else None,
             "deorbit_quantiles": q,
-            "deorbit_quantiles_mjd": {k: (float(v) if np.isfinite(v) else None) for k, v in zip(q, qv)},
+            "deorbit_quantiles_mjd": {k: _finite_or_none(v) for k, v in zip(q, qv)},
             # None when the median case is still in orbit after max_days (n_beyond_max_days says how many)
             "median_lifetime_years": _finite_or_none(np.median(np.where(fin, life, np.inf))),
         }
