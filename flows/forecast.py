@@ -28,7 +28,7 @@ def default_at() -> str:
 
 
 def forecast(executor, histories: str | None = None, watch_list: str | None = None, at: str | None = None,
-             cases: int = DEFAULT_FORECAST_CASES, dispersion: float = DEFAULT_FORECAST_DISPERSION,
+             cases: int = DEFAULT_FORECAST_CASES, dispersion: float | str = DEFAULT_FORECAST_DISPERSION,
              lookback_days: float | None = None,
              out: str | None = None, artefacts: str | None = None, norad_ids: list[int] | None = None,
              tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
@@ -40,11 +40,16 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     forecast are listed with why; ``out``: forecast.json, forecast.md and the figure there.
 
     ``cb_source="discos"``: C_B = 2.2 xSectAvg / mass from the DISCOS table ``discos`` instead of
-    the TLE estimate (objects without mass/area are listed as not forecast, with the reason)."""
+    the TLE estimate (objects without mass/area are listed as not forecast, with the reason).
+    ``dispersion``: a fraction, or ``"auto"`` = the predictive scenario's auto d for the C_B method
+    the forecast propagates with."""
     from flows.ingest import watch_list_histories
     from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, check_cb_source
+    from leonid_core.backtest.scenarios import forecast_dispersion
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
+    dispersion = forecast_dispersion(dispersion, CATALOG_CB_METHOD if check_cb_source(cb_source) != "tle"
+                                     else cb_method)  # checked before anything starts
     store = stages.open_store(artefacts, refresh, runs=("ingest", "forecast"), what="a forecast")
     counter = RunCounter(["ingest", "forecast"])
     notes: list[str] = []
@@ -140,7 +145,7 @@ def write_forecast_report(store, out: Path, summary: dict, results) -> dict:
 
 
 def forecast_from_parameters(executor, histories: str = "", watch_list: str = "", at: str = "",
-                             cases: int = DEFAULT_FORECAST_CASES, dispersion: float = DEFAULT_FORECAST_DISPERSION,
+                             cases: int = DEFAULT_FORECAST_CASES, dispersion: float | str = DEFAULT_FORECAST_DISPERSION,
                              lookback_days: float | str = "all", out: str = "", artefacts: str = "", norad_ids=(),
                              tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
                              space_weather_file: str = "", cb_source: str = "tle", discos: str = "",
@@ -156,7 +161,8 @@ def forecast_from_parameters(executor, histories: str = "", watch_list: str = ""
 
 @flow(name="leonid-forecast", task_runner=default_task_runner())
 def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases: int = DEFAULT_FORECAST_CASES,
-                  dispersion: float = DEFAULT_FORECAST_DISPERSION, lookback_days: float | Literal["all"] = "all",
+                  dispersion: float | Literal["auto"] = DEFAULT_FORECAST_DISPERSION,
+                  lookback_days: float | Literal["all"] = "all",
                   out: str = "", artefacts: str = "", norad_ids: list[int] = [],  # noqa: B006
                   tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0, space_weather_file: str = "",
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
@@ -172,7 +178,8 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
         watch_list: CSV with a norad_id column (e.g. catalogs/watch_list.csv): the objects to forecast.
         at: Forecast date, UTC ISO 8601 (2024-01-01 or 2024-01-01T12:00:00). Empty: now.
         cases: Dispersed Monte Carlo cases per object.
-        dispersion: Drag dispersion d as a FRACTION (0.25 = 25 %; default: the predictive scenario's auto d).
+        dispersion: Drag dispersion d as a FRACTION (0.25 = 25 %), or auto: the predictive scenario's
+            auto d for the C_B method (leonid_core.backtest.scenarios.AUTO_DISPERSION).
         lookback_days: C_B window ending at the latest element set [days, > 0], or "all" (every element set).
         out: Output directory for forecast.json, forecast.md and the deorbit-date figure. Empty: no files.
         artefacts: Artefact store (directory or fsspec URL). Empty: $LEONID_ARTEFACTS, else the

@@ -61,6 +61,31 @@ def test_forecast_at_a_date_reports_ages_probabilities_and_writes_the_report(cap
     # the default solar-cycle forecast is the anchored one (the seed's MSFC issue one flag away)
     assert inp["solar_forecast"] == "anchored" and inp["anchored_forecast"].startswith("anchored forecast at")
     assert "nov2023" in inp["anchored_forecast"]
+    # the default d is the predictive scenario's auto d for the forecast's C_B method (one definition)
+    from leonid_core.backtest.scenarios import AUTO_DISPERSION, DEFAULT_FORECAST_CB_METHOD
+
+    assert inp["dispersion"] == AUTO_DISPERSION[DEFAULT_FORECAST_CB_METHOD]["predictive"]
+    assert f"d = {inp['dispersion']:g}" in md
+
+
+def test_forecast_dispersion_auto_follows_the_cb_method_and_a_number_overrides_it(monkeypatch):
+    from leonid_core.backtest import scenarios as S
+
+    monkeypatch.setitem(S.AUTO_DISPERSION, "seed", {**S.AUTO_DISPERSION["seed"], "predictive": 0.33})
+    monkeypatch.setitem(S.AUTO_DISPERSION, "solar-corrected", {**S.AUTO_DISPERSION["solar-corrected"],
+                                                                "predictive": 0.44})
+    assert S.forecast_dispersion("auto", "seed") == 0.33
+    assert S.forecast_dispersion("", "solar-corrected") == 0.44
+    assert S.forecast_dispersion(0.1, "seed") == 0.1 and S.forecast_dispersion("0.2", "seed") == 0.2
+    for bad in ("lots", -0.1, 10.0):
+        with pytest.raises(ValueError, match="dispersion"):
+            S.forecast_dispersion(bad, "seed")
+
+
+def test_forecast_rejects_a_bad_dispersion_before_anything_starts(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["forecast", "--histories", str(SAMPLE), "--dispersion", "0.1,0.2", "--no-prefect"])
+    assert e.value.code == 2 and "one dispersion expected" in capsys.readouterr().err
 
 
 def test_forecast_with_the_msfc_issue_as_published(capsys):

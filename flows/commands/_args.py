@@ -125,6 +125,16 @@ def dispersions(text: str) -> list[float]:
     return vals
 
 
+def dispersion_or_auto(text: str) -> float | str:
+    """``auto`` (-> "auto": resolved later for the C_B method) or one fraction in [0, 10)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    vals = dispersions(text)
+    if len(vals) != 1:
+        raise argparse.ArgumentTypeError(f"one dispersion expected, got {text!r}")
+    return vals[0]
+
+
 def positive_floats(text: str) -> list[float]:
     """A comma list of numbers > 0 (e.g. lookback windows 7,30,365)."""
     vals = float_list(text)

@@ -28,8 +28,9 @@ def register(sub) -> None:
                    help="forecast date, UTC ISO 8601 (default: the current time)")
     p.add_argument("--cases", type=A.positive_int, default=DEFAULT_FORECAST_CASES,
                    help=f"dispersed cases (default {DEFAULT_FORECAST_CASES})")
-    p.add_argument("--dispersion", type=A.float_in(0.0, 9.999), default=DEFAULT_FORECAST_DISPERSION, metavar="D",
-                   help=f"drag dispersion d as a fraction (default {DEFAULT_FORECAST_DISPERSION:g})")
+    p.add_argument("--dispersion", type=A.dispersion_or_auto, default=DEFAULT_FORECAST_DISPERSION, metavar="D|auto",
+                   help="drag dispersion d as a fraction, or auto (default): the predictive scenario's calibrated d "
+                        "for the C_B method")
     p.add_argument("--lookback-days", type=A.lookback_days, default=None, metavar="DAYS|all",
                    help="C_B window ending at the latest element set [days > 0], or 'all' (default all)")
     p.add_argument("--cb-source", choices=("tle", "discos"), default="tle",

@@ -72,12 +72,12 @@ DEFAULT_LEAD_DAYS = 365.0
 
 #: dispersed cases of an operational forecast (``leonid forecast``, the forecast flow)
 DEFAULT_FORECAST_CASES = 100
-#: drag dispersion d of an operational forecast [fraction]: the predictive scenario's auto d of the
-#: 2026-12-15 calibration (kept when the backtest's predictive d was re-swept on 2026-12-19: the
-#: operational band was measured at this d). Measured on the shared set at 2024-01-01
-#: (bench/forecast_target.py, 50 cases, msfc + seed): d 0.10 -> 82.1 % of true crossings inside
-#: p05..p95, d 0.25 -> 87.4 % (README "Operational forecast at 2024-01-01").
-DEFAULT_FORECAST_DISPERSION = 0.25
+#: drag dispersion d of an operational forecast: ``auto`` = the predictive scenario's auto d
+#: (:data:`AUTO_DISPERSION`) for the forecast's C_B method, so a forecast and the backtest scenario
+#: it mirrors (solar-cycle forecast from the date, C_B as known at the date) use one calibrated d;
+#: a number (a fraction) overrides it. Until 2026-12-19 the forecast kept 0.25 while the predictive
+#: re-sweep moved to 0.40; measured at 2024-01-01 (README "Operational forecast at 2024-01-01").
+DEFAULT_FORECAST_DISPERSION = "auto"
 #: C_B method of an operational forecast: ``seed`` (plain NRLMSISE-00). Measured at 2024-01-01 on
 #: the shared set (d 0.25, anchored solar forecast, 50 cases): seed 81.1 % of true crossings inside
 #: p05..p95, median |p50 - truth| 26.6 % of the remaining life; solar-corrected 63.2 % and 25.6 %:
@@ -95,6 +95,20 @@ RefreshStage = Literal["ingest", "cb", "propagate", "score", "forecast"]
 REFRESH_STAGES: tuple[str, ...] = get_args(RefreshStage)
 STAGE_TITLES = {"ingest": "TLE ingest", "cb": "C_B set-up", "propagate": "Monte Carlo propagation",
                 "score": "Scoring"}
+
+
+def forecast_dispersion(dispersion: float | str, cb_method: str) -> float:
+    """The d [fraction] of an operational forecast: ``"auto"`` (or ``""``) -> the predictive
+    scenario's auto d for ``cb_method``; a number (or numeric string) -> itself, checked in [0, 10)."""
+    if isinstance(dispersion, str) and dispersion.strip().lower() in ("auto", ""):
+        return auto_dispersion("predictive", cb_method)
+    try:
+        d = float(dispersion)
+    except (TypeError, ValueError):
+        raise ValueError(f"dispersion must be 'auto' or a fraction (0.25 = 25 %), got {dispersion!r}") from None
+    if not 0.0 <= d < 10.0:
+        raise ValueError(f"dispersion must be a fraction in [0, 10), got {d:g}")
+    return d
 
 
 def resolve_scenarios(names) -> list[str]:
