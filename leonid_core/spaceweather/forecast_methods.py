@@ -1,4 +1,4 @@
-"""The solar-cycle forecast methods by name: ``msfc`` (the seed), ``anchored``, and ``default``.
+"""The solar-cycle forecast methods by name: ``msfc`` (the seed), ``anchored``, ``analog`` and ``default``.
 
 * ``msfc`` -- the NASA MSFC issue published by the date, as published
   (:mod:`leonid_core.spaceweather.msfc`, :mod:`leonid_core.spaceweather.solar_forecast`);
@@ -6,6 +6,9 @@
 * ``anchored`` -- the project's own forecast: that issue anchored to the observed recent
   level with a causally fitted, lead-decaying correction and a causally calibrated band
   (:mod:`leonid_core.spaceweather.anchored`).
+* ``analog`` -- anchored averaged (equal weights to 24 months of lead, tapering to MSFC's curve
+  by 36) with a phase-analog regression of the observed record on cycle phase and level
+  (:mod:`leonid_core.spaceweather.analog`, :mod:`leonid_core.spaceweather.phase_analog`).
 * ``default`` -- the method the predictive scenario and ``leonid forecast`` use unless told
   otherwise: ``anchored``.
 
@@ -16,7 +19,7 @@ and the scoring treat them alike.
 
 from __future__ import annotations
 
-SOLAR_FORECAST_METHODS = ("msfc", "anchored")
+SOLAR_FORECAST_METHODS = ("msfc", "anchored", "analog")
 DEFAULT_SOLAR_FORECAST = "anchored"
 SEED_SOLAR_FORECAST = "msfc"
 METHOD_CHOICES = (*SOLAR_FORECAST_METHODS, "default")
@@ -55,6 +58,11 @@ def contemporary_source(method: str, start, flux_k=None, archive=None, history=N
         from leonid_core.spaceweather.solar_forecast import contemporary_forecast
 
         return contemporary_forecast(start, flux_k=flux_k, archive=archive, history=history, rule=rule, **kwargs)
+    if m == "analog":
+        from leonid_core.spaceweather.analog import contemporary_analog_forecast
+
+        return contemporary_analog_forecast(start, flux_k=flux_k, archive=archive, history=history, rule=rule,
+                                            **kwargs)
     from leonid_core.spaceweather.anchored import contemporary_anchored_forecast
 
     return contemporary_anchored_forecast(start, flux_k=flux_k, archive=archive, history=history, rule=rule, **kwargs)
@@ -66,6 +74,11 @@ def method_archive(method: str, archive, history, rule: str = "next-month"):
     m = resolve_method(method)
     if m == "msfc":
         return archive, []
+    if m == "analog":
+        from leonid_core.spaceweather.analog import analog_archive
+
+        out, _, skipped = analog_archive(archive, history, rule=rule)
+        return out, skipped
     from leonid_core.spaceweather.anchored import anchored_archive
 
     out, _, skipped = anchored_archive(archive, history, rule=rule)
