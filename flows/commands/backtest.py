@@ -7,6 +7,7 @@ from pathlib import Path
 
 def register(sub) -> None:
     from flows.commands import _args as A
+    from leonid_core.spaceweather.forecast_methods import DEFAULT_SOLAR_FORECAST, METHOD_CHOICES
     from flows.runtime import add_runtime_arguments
     from leonid_core.backtest import scenarios as S
     from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
@@ -55,9 +56,11 @@ def register(sub) -> None:
     p.add_argument("--compare-cb-sources", action="store_true",
                    help="run both C_B sources on the same set-ups and write the comparison report "
                         "(cb_comparison.json/.parquet, <scenario>_cb_comparison.png, Table 2 rows); needs --discos")
-    p.add_argument("--solar-forecast", default="default", choices=("msfc", "anchored", "default"),
+    p.add_argument("--solar-forecast", default="default", choices=METHOD_CHOICES,
                    help="solar-cycle forecast of the predictive scenario: msfc (NASA MSFC issue as published, the "
-                        "whitepaper's), anchored (MSFC anchored to the observed recent level), default (= anchored)")
+                        "whitepaper's), anchored (MSFC anchored to the observed recent level), analog (anchored averaged "
+                        "with a phase-analog regression on the observed record), default (= "
+                        + DEFAULT_SOLAR_FORECAST + ")")
     A.add_norad_ids(p)
     A.add_space_weather_file(p)
     p.add_argument("--n-boot", type=A.positive_int, default=S.DEFAULT_N_BOOT,

@@ -9,6 +9,7 @@ MAX_LISTED = 10
 
 def register(sub) -> None:
     from flows.commands import _args as A
+    from leonid_core.spaceweather.forecast_methods import DEFAULT_SOLAR_FORECAST, METHOD_CHOICES
     from flows.runtime import add_runtime_arguments
     from leonid_core.backtest.scenarios import (DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_CB_METHOD,
                                                 DEFAULT_FORECAST_DISPERSION)
@@ -46,9 +47,10 @@ def register(sub) -> None:
     p.add_argument("--space-weather-warn-days", type=A.nonnegative_float, default=7.0,
                    help="warn when observed space weather ends more than this before the date [days] (default 7)")
     A.add_space_weather_file(p)
-    p.add_argument("--solar-forecast", default="default", choices=("msfc", "anchored", "default"),
+    p.add_argument("--solar-forecast", default="default", choices=METHOD_CHOICES,
                    help="solar-cycle forecast: msfc (NASA MSFC issue as published), anchored (MSFC anchored to the "
-                        "observed recent level), default (= anchored)")
+                        "observed recent level), analog (anchored averaged with a phase-analog regression "
+                        "on the observed record), default (= " + DEFAULT_SOLAR_FORECAST + ")")
     A.add_out_dir(p, what="forecast.json, forecast.md and the deorbit-date figure")
     p.add_argument("--json", action="store_true", help="print the forecast as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress output")

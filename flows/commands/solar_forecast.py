@@ -26,6 +26,7 @@ def register(subparsers) -> None:
         ),
     )
     from flows.commands import _args as A
+    from leonid_core.spaceweather.forecast_methods import DEFAULT_SOLAR_FORECAST
 
     p.add_argument("--at", type=A.utc_date, metavar="DATE", help="date (YYYY-MM-DD or ISO time, UTC) of the simulation start")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -42,7 +43,8 @@ def register(subparsers) -> None:
                    help="score all issues; write scores.parquet/csv and figures into DIR")
     p.add_argument("--method", default=None, metavar="NAME",
                    help="solar-cycle forecast method: msfc (NASA MSFC as published), anchored (MSFC anchored to "
-                        "the observed recent level), default (= anchored); with --score a comma list or 'all' "
+                        "the observed recent level), analog (anchored averaged with a phase-analog regression on the "
+                        "observed record), default (= " + DEFAULT_SOLAR_FORECAST + "); with --score a comma list or 'all' "
                         "(the default there: every method)")
     p.set_defaults(func=run)
 
@@ -79,7 +81,7 @@ def run(args) -> int:
     at = to_mjd(args.at)
     method = resolve_method(args.method or "default")
     base = select_issue(archive, at, rule=args.rule)
-    anchored = None
+    anchored = analog = None
     if method == "anchored":
         from leonid_core.io.spaceweather_files import latest_history
         from leonid_core.spaceweather.anchored import anchored_forecast
@@ -87,6 +89,13 @@ def run(args) -> int:
         anchored = anchored_forecast(archive, latest_history(args.space_weather_file), at, rule=args.rule,
                                      max_anchor_age_months=None)  # as leonid forecast; the anchor month is shown
         issue = anchored.issue
+    elif method == "analog":
+        from leonid_core.io.spaceweather_files import latest_history
+        from leonid_core.spaceweather.analog import analog_forecast
+
+        analog = analog_forecast(archive, latest_history(args.space_weather_file), at, rule=args.rule,
+                                 max_anchor_age_months=None)
+        anchored, issue = analog.anchored, analog.issue
     else:
         issue = base
     m0 = np.datetime64(mjd_to_iso(at)[:7], "M")
@@ -124,6 +133,14 @@ def run(args) -> int:
             "n_training_issues": f.n_training_issues, "n_training_rows": f.n_training_rows,
             "sigma_scale_at_lead_0_12_60": [float(v) for v in f.scale_at([0, 12, 60])],
         }
+    if analog is not None:
+        j = int(np.argmin(np.abs(base.lead_months() - 12)))
+        k12 = float(analog.analog_sfu[j])
+        out["analog"] = {
+            "description": analog.describe(),
+            "phase_analog_sfu_at_lead_12": k12 if np.isfinite(k12) else None,
+            "n_calibration_rows": analog.n_calibration_rows,
+        }
     out.update(_observed_join(archive, at, args, method))
     age_days = at - issue.published_mjd(args.rule)
     if age_days > 62:
@@ -140,6 +157,8 @@ def run(args) -> int:
               f"published from {out['published_from']}")
         if anchored is not None:
             print(anchored.describe())
+        if analog is not None:
+            print(analog.describe())
         print(f"observed space weather: {out['space_weather_file']}")
         for key in ("warning", "note", "observed_join_unavailable"):
             if key in out:

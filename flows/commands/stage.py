@@ -5,6 +5,7 @@ from __future__ import annotations
 
 def register(sub) -> None:
     from flows.commands import _args as A
+    from leonid_core.spaceweather.forecast_methods import DEFAULT_SOLAR_FORECAST, METHOD_CHOICES
     from flows.runtime import add_runtime_arguments
     from leonid_core.backtest import scenarios as S
 
@@ -31,8 +32,9 @@ def register(sub) -> None:
                    help=f"start = truth - lead [days] (default {S.DEFAULT_LEAD_DAYS:g})")
     p.add_argument("--n-boot", type=A.positive_int, default=S.DEFAULT_N_BOOT,
                    help=f"bootstrap resamples per object for score (default {S.DEFAULT_N_BOOT})")
-    p.add_argument("--solar-forecast", default="default", choices=("msfc", "anchored", "default"),
-                   help="solar-cycle forecast of the predictive scenario (default: default = anchored)")
+    p.add_argument("--solar-forecast", default="default", choices=METHOD_CHOICES,
+                   help="solar-cycle forecast of the predictive scenario (msfc, anchored, analog; "
+                        "default: default = " + DEFAULT_SOLAR_FORECAST + ")")
     add_runtime_arguments(p)
     p.set_defaults(func=run)
 

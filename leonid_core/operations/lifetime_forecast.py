@@ -103,8 +103,8 @@ def _finite_or_none(x) -> float | None:
 
 def forecast_source(method: str, start_mjd: float, flux_k, archive, history):
     """The forecast space-weather source of solar-cycle forecast ``method`` from ``start_mjd``
-    -> (source, resolved method, the AnchoredForecast or None): the newest MSFC issue published
-    by then (anchored: corrected by the anchored method, whose anchor may be older than 3 months
+    -> (source, resolved method, the AnchoredForecast / AnalogForecast or None): the newest MSFC issue
+    published by then (anchored, analog: corrected by that method, whose anchor may be older than 3 months
     when the observations end earlier -- its correction then enters decayed), joined to the last
     observed day before the start however old. ValueError when no forecast can be made."""
     from leonid_core.spaceweather.forecast_methods import resolve_method
@@ -117,6 +117,11 @@ def forecast_source(method: str, start_mjd: float, flux_k, archive, history):
         from leonid_core.spaceweather.anchored import anchored_forecast
 
         anchored = anchored_forecast(archive, history, float(start_mjd), max_anchor_age_months=None)
+        issue = anchored.issue
+    elif method == "analog":
+        from leonid_core.spaceweather.analog import analog_forecast
+
+        anchored = analog_forecast(archive, history, float(start_mjd), max_anchor_age_months=None)
         issue = anchored.issue
     sw = ForecastSpaceWeather(history, issue, float(start_mjd), flux_k, max_obs_gap_days=np.inf,
                               max_issue_age_days=None)
@@ -253,7 +258,9 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
         "cb_method": cb_method,
     }
     if anchored is not None:
-        inputs["anchored_forecast"] = anchored.describe()
+        inputs["anchored_forecast"] = (anchored.anchored if method == "analog" else anchored).describe()
+        if method == "analog":
+            inputs["analog_forecast"] = anchored.describe()
     return LifetimeForecast(int(norad_id), float(at_mjd), start, float(cb.cb_m2_per_kg),
                             float(cb.cb_sigma_m2_per_kg), d, cases.scale, cases.flux_k, sw.description,
                             float(max_days), "tle" if catalog_cb_m2_per_kg is None else cb_source, inputs, warnings)
