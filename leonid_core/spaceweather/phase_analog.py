@@ -19,8 +19,10 @@ The regression (sfu, months; ``obs`` an :class:`~leonid_core.spaceweather.anchor
 * *Phase* tau(a) = a - (the month of the lowest 13-month smoothed value known at a, within the
   last ``PHASE_WINDOW_MONTHS`` = 156 months): the smoothed value of month m is known once month
   m+6 is observed, so the search covers months a-162..a-6 (fewer at the start of the record).
-  In a declining phase the lowest known value is the latest one (tau = 6): the regression then
-  learns the decline from earlier cycles' declines at the same level.
+  Through most of a cycle this is the months since its minimum; late in the decline, once the
+  smoothed value falls below the previous minimum, the lowest known value is the latest one
+  (tau = 6) until the new minimum is passed, and the regression then learns the approach to
+  the minimum from earlier cycles' at the same level.
 * *Forecast* of the monthly mean of month a+j (j = 1..``HORIZON_MONTHS``):
   L(a) + sum_t w_t (x(t+j) - L(t)) / sum_t w_t over the earlier anchor months t whose features
   are defined and whose month t+j was observed by a (t + j <= a), with
