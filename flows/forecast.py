@@ -194,7 +194,8 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
         refresh: Stages to recompute even where cached artefacts exist (Prefect refresh_cache); this
             flow's stages: ingest, forecast (any other stage name is logged and recomputes nothing).
         solar_forecast: The solar-cycle forecast beyond the observations: msfc (NASA MSFC as
-            published), anchored (MSFC anchored to the observed level), default (= anchored).
+            published), anchored (MSFC anchored to the observed level), analog (anchored averaged
+            with a phase-analog regression on the observed record), default (= anchored).
         cb_method: seed (NRLMSISE-00 alone; the forecast's default: its p05..p95 band is calibrated,
             see DEFAULT_FORECAST_CB_METHOD) or solar-corrected (NRLMSISE-00 times the solar-activity
             density correction, the backtest's default).

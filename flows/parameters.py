@@ -17,7 +17,7 @@ from typing import Callable, Literal, TypeVar
 F = TypeVar("F", bound=Callable)
 
 #: the solar-cycle forecast methods of the predictive scenario (leonid_core.spaceweather.forecast_methods)
-SolarForecast = Literal["default", "msfc", "anchored"]
+SolarForecast = Literal["default", "msfc", "anchored", "analog"]
 
 PARAMETER_DOCS: dict[str, str] = {
     "histories": "Histories directory (index.csv + histories/). Empty: the embedded real sample.",
@@ -37,7 +37,8 @@ PARAMETER_DOCS: dict[str, str] = {
                "refresh_cache): ingest, cb, propagate, score, forecast -- the names every flow and the CLI's "
                "--refresh accept; a stage this flow does not run is logged and recomputes nothing.",
     "solar_forecast": "The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as published), anchored "
-                      "(MSFC anchored to the observed level), default (= anchored).",
+                      "(MSFC anchored to the observed level), analog (anchored averaged with a phase-analog "
+                      "regression on the observed record), default (= anchored).",
 }
 
 _WIDTH = 108

@@ -270,3 +270,11 @@ def test_cli_scores_and_prints_the_analog_forecast(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "analog" and out["issue_file"] == "may2010f10.txt"
     assert out["analog"]["phase_analog_sfu_at_lead_12"] > 0 and "anchor_month" in out["anchored"]
+
+
+def test_the_flow_parameters_accept_every_method():
+    import typing
+
+    from flows.parameters import SolarForecast
+
+    assert set(typing.get_args(SolarForecast)) == set(fm.METHOD_CHOICES)
