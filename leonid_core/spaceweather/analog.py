@@ -32,6 +32,14 @@ The forecast at date t (sfu; L = row month - issue month):
    than ``CAL_MIN_ROWS`` at a lead, c(L) is interpolated; none at all: c = 1 (MSFC's band).
 5. Ap: MSFC's curves unchanged, as anchored.
 
+Scores (``leonid solar-forecast --score DIR --method msfc,anchored,analog``, 2026-12-19, all 325
+issues each at its publication date, CSSI record observed to 2026-03-15): 12-month RMSE 14.4 sfu
+against MSFC's 17.0 (0.848x) and anchored's 16.8, 5-95 % coverage 0.89 (MSFC 0.86); by cycle
+23 / 24 / 25: 15.8 / 12.4 / 15.7 sfu against MSFC's 19.6 / 12.2 / 20.4. The two members' 12-month
+errors correlate +0.61 (each alone 16.8 and 15.6 sfu). The weakness is the band beyond a year:
+coverage 0.83 at 18 and 0.78 at 24 months (anchored 0.87 / 0.88), where the verified past of
+long leads is short in cycle 23 and the analog member over-forecasts cycle 24's weak maximum.
+
 Causality: :func:`analog_forecast` cuts the archive and the history at t before anything is
 computed; :func:`analog_archive` computes every issue from the whole record masked by when each
 value became known; tests check both are the same and that spoiling everything after t changes

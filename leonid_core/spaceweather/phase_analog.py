@@ -33,14 +33,22 @@ The regression (sfu, months; ``obs`` an :class:`~leonid_core.spaceweather.anchor
   up to a and the forecast monthly means after, so the rows whose window is observed are the
   observed smoothed values exactly.
 
-Choices made out of sample by time: the level length, the two bandwidths, the additive form
-(against a multiplicative one around 62 sfu) and the features (adding the smoothed Ap at the
-phase's minimum -- the geomagnetic precursor of Ohl / Feynman / Thompson -- or months since the
-maximum) were chosen by the 12-month RMSE of rolling-origin backcasts over 1970-01..1997-09
-(every anchor forecast only from the record before it, outcomes all known before the first MSFC
-issue was published on 1999-04-01): best 25.0 sfu with (L6, 2 months, 10 sfu, additive); with
-the Ap precursor 25.1, with months since the maximum worse; multiplicative forms 25.9 and more.
-None of the 325 scored issues took part in the choice.
+Choices made out of sample by time. The bandwidths, the level length and the additive form were
+chosen on rolling-origin backcasts over the anchors 1970-01..1997-09 (each forecast only from the
+record before it; all outcomes known before the first MSFC issue was published on 1999-04-01), so
+none of the 325 scored issues took part. Re-measured 2026-12-19 with ``python
+bench/phase_analog_backcast.py`` (333 anchors), RMSE [sfu] at leads 6 / 12 / 18 / 24 months:
+(h_tau, h_L) = (2 months, 10 sfu), the setting used: 17.4 / 25.0 / 32.7 / 41.4; over the grid
+h_tau in {1, 2, 4} months x h_L in {5, 10, 20} sfu the 12-month RMSE spans 24.8 (1, 5) .. 26.6
+(4, 10), the 6-month 17.4 .. 18.0: the surface is flat within about 1 sfu near the chosen point,
+which ties for the best at 6 months and is within 1 % of the best at 12. An earlier pass on the same backcasts
+also tried a multiplicative form around 62 sfu, the smoothed Ap at the phase's minimum as a third
+feature (the geomagnetic precursor of Ohl / Feynman / Thompson) and the months since the maximum;
+none did better, so none is used (those three were not re-measured here).
+
+On the scored issues (1999-2026, each at its publication date) the regression alone has a 12-month
+RMSE of 15.6 sfu (anchored 16.8, MSFC 17.0) and errors correlated +0.61 with anchored's
+(:mod:`leonid_core.spaceweather.analog` combines the two).
 
 Causality: everything at anchor a is computed from the monthly means of months <= a, so an
 observed record cut at any date after month a gives the same forecast (tested).
