@@ -81,7 +81,8 @@ def test_recompute_pairs_with_the_same_drivers_is_the_identity(real_object):
 def test_predictive_cb_and_predictions_ignore_space_weather_after_the_start(real_object):
     """All space weather from the start day on replaced by garbage -- in the set-up AND in the
     predictive run -- gives the identical predictive C_B and predictions, for both C_B methods
-    and both solar-cycle forecasts. The historical scenario (observed space weather by
+    and both solar-cycle forecasts, smooth or with driver fluctuations bootstrapped from the
+    record before the start (leonid_core.spaceweather.fluctuations). The historical scenario (observed space weather by
     definition) does change: the garbage reaches its window through the centred 81-day F10.7."""
     from leonid_core.backtest.predict import predict_object
     from leonid_core.backtest.setup import prepare_object
@@ -93,10 +94,11 @@ def test_predictive_cb_and_predictions_ignore_space_weather_after_the_start(real
     setup_bad = prepare_object(42775, table, None, HistoricalSpaceWeather(bad))
     arch = default_archive()
     for method in ("seed", "solar-corrected"):
-        for fc in ("msfc", "default"):
-            a = predict_object(setup, "predictive", 0.2, 4, hist, archive=arch, cb_method=method, solar_forecast=fc)
+        for fc, fl in (("msfc", "none"), ("default", "none"), ("default", "bootstrap")):
+            a = predict_object(setup, "predictive", 0.2, 4, hist, archive=arch, cb_method=method, solar_forecast=fc,
+                               fluctuations=fl)
             b = predict_object(setup_bad, "predictive", 0.2, 4, bad, archive=arch, cb_method=method,
-                               solar_forecast=fc)
+                               solar_forecast=fc, fluctuations=fl)
             assert a.cb.cb_m2_per_kg == b.cb.cb_m2_per_kg
             np.testing.assert_array_equal(a.predictions["predicted_mjd"], b.predictions["predicted_mjd"])
         ha = predict_object(setup, "historical", 0.0, 0, hist, cb_method=method)

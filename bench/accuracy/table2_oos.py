@@ -104,7 +104,7 @@ def predictive_sweep(setup, correction, ds, n_cases):
         assert np.array_equal(c.flux_k, cases[0].flux_k)
     try:
         sw = scenario_space_weather("predictive", history(), setup.start_mjd, cases[0].flux_k, default_archive(),
-                                    SOLAR_FORECAST)
+                                    SOLAR_FORECAST, FLUCTUATIONS)
     except ValueError as exc:
         raise ObjectExcluded(setup.norad_id, str(exc)) from None
     known = known_at_start_source(history(), sw, setup.start_mjd)
@@ -179,6 +179,7 @@ def run_method(setups, method, coef_for, scenarios, out, log, tag):
 
 args_cases = None
 SOLAR_FORECAST = "default"
+FLUCTUATIONS = "none"
 
 
 def check(setups, n, log):
@@ -208,10 +209,12 @@ def main(argv=None) -> int:
     ap.add_argument("--every", type=int, default=1, help="only every N-th object (sorted by NORAD id): a subset")
     ap.add_argument("--predictive-d", default=None, help="comma list of d for the predictive scenario")
     ap.add_argument("--solar-forecast", default="default", help="predictive scenario's solar-cycle forecast")
+    ap.add_argument("--fluctuations", default="none", help="predictive driver fluctuations: bootstrap | none")
     args = ap.parse_args(argv)
     args_cases = args.predictive_cases
-    global SOLAR_FORECAST
+    global SOLAR_FORECAST, FLUCTUATIONS
     SOLAR_FORECAST = args.solar_forecast
+    FLUCTUATIONS = args.fluctuations
     if args.predictive_d:
         SWEEP["predictive"] = [float(x) for x in args.predictive_d.split(",")]
     out = Path(args.out)

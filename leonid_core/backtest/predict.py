@@ -139,11 +139,12 @@ def run_cases(
 
 
 def scenario_space_weather(scenario: str, history, start_mjd: float, flux_k: np.ndarray, archive=None,
-                           solar_forecast: str = "default"):
+                           solar_forecast: str = "default", fluctuations: str = "none"):
     """Known (observed) space weather for perfect/historical; for predictive the solar-cycle
     forecast of method ``solar_forecast`` (:mod:`leonid_core.spaceweather.forecast_methods`:
     msfc, anchored, default) made from the MSFC issues published and the observations made
-    by ``start_mjd`` only."""
+    by ``start_mjd`` only, with the driver ``fluctuations`` of
+    :mod:`leonid_core.spaceweather.fluctuations` (``bootstrap``, or ``none``: the smooth forecast)."""
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     if scenario in ("perfect", "historical"):
@@ -152,7 +153,10 @@ def scenario_space_weather(scenario: str, history, start_mjd: float, flux_k: np.
         from leonid_core.spaceweather.forecast_methods import contemporary_source, resolve_method
         method = resolve_method(solar_forecast)
         try:
-            return contemporary_source(method, start_mjd, flux_k=flux_k, archive=archive, history=history)
+            from leonid_core.spaceweather.fluctuations import with_fluctuations
+
+            sw = contemporary_source(method, start_mjd, flux_k=flux_k, archive=archive, history=history)
+            return with_fluctuations(sw, history, fluctuations)
         except ValueError as exc:  # no issue published yet (before 1999-03), stale, gaps
             raise ValueError(f"no contemporary {method} solar-cycle forecast at {mjd_to_iso(start_mjd)[:10]}: "
                              f"{exc}") from None
@@ -184,11 +188,13 @@ def predict_object(
     solar_forecast: str = "default",
     cb_method: str = DEFAULT_CB_METHOD,
     coefficients=None,
+    fluctuations: str = "none",
 ) -> ObjectPrediction:
     """C_B for the scenario, the dispersed cases, the scenario's space weather, propagation.
 
     ``solar_forecast``: the predictive scenario's solar-cycle forecast method (msfc, anchored,
-    default = anchored).
+    default = anchored); ``fluctuations``: its driver fluctuations (``bootstrap`` or ``none``,
+    :mod:`leonid_core.spaceweather.fluctuations`).
 
     ``cb``: a C_B from elsewhere (e.g. a catalog, :func:`leonid_core.backtest.cb_source.catalog_cb_estimate`)
     used instead of the scenario's estimate from the element sets.
@@ -201,7 +207,8 @@ def predict_object(
     correction = correction_for(cb_method, coefficients)
     cases = sample_cases(setup.norad_id, scenario, n_dispersed, dispersion)  # case 0 nominal
     try:
-        sw = scenario_space_weather(scenario, history, setup.start_mjd, cases.flux_k, archive, solar_forecast)
+        sw = scenario_space_weather(scenario, history, setup.start_mjd, cases.flux_k, archive, solar_forecast,
+                                    fluctuations)
     except ValueError as exc:
         raise ObjectExcluded(setup.norad_id, str(exc)) from None
     if cb is None:
