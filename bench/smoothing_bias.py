@@ -2,7 +2,8 @@
 decay when NRLMSISE-00 is fed SMOOTHED drivers of the same level instead of the fluctuating
 observed ones? No forecast is involved.
 
-    python bench/smoothing_bias.py --out OUT [--every N] [--norad-ids ID,...]
+    python bench/smoothing_bias.py --out OUT [--every N] [--part I/N] [--norad-ids ID,...]
+    python bench/smoothing_bias.py --out OUT --summarise ROWS.csv,...   # parts run in parallel
 
 The solar-cycle forecast gives NRLMSISE-00 a smooth driver: daily F10.7 = F81 = the forecast
 level, every 3-hourly ap = a smooth Ap curve. Real drivers fluctuate (27-day rotation, flares,
@@ -139,6 +140,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--every", type=int, default=1)
     ap.add_argument("--norad-ids", default=None)
+    ap.add_argument("--part", default=None, metavar="I/N",
+                    help="only the I-th of N interleaved parts of the objects (I = 1..N), rows to smoothing_bias_rows_I.csv")
+    ap.add_argument("--summarise", default=None, metavar="CSV,...",
+                    help="no propagation: summarise these rows files (of --part runs) together")
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--levels", action="store_true",
                     help="also the level part: the mean F81 and Ap the predictive scenario's default forecast "
@@ -146,9 +151,21 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.summarise:
+        df = pd.concat([pd.read_csv(f) for f in a.summarise.split(",")], ignore_index=True)
+        df = df.drop_duplicates("norad_id").sort_values("norad_id")
+        df.to_csv(out / "smoothing_bias_rows.csv", index=False)
+        return summarise(df, [v for v in VARIANTS if f"T_{v}" in df.columns], out, None, "f81_forecast_sfu" in df)
     ids = [int(x) for x in a.norad_ids.split(",")] if a.norad_ids else None
     setups = load_setups(None, ids)
     setups = {k: setups[k] for k in sorted(setups)[:: a.every]}
+    rows_file = "smoothing_bias_rows.csv"
+    if a.part:
+        i, n = (int(x) for x in a.part.split("/"))
+        if not 1 <= i <= n:
+            raise SystemExit(f"--part {a.part}: need 1 <= I <= N")
+        setups = {k: setups[k] for k in sorted(setups)[i - 1:: n]}
+        rows_file = f"smoothing_bias_rows_{i}.csv"
     obs = observed_sw()
     day, f81, ap81, f13, ap13 = smooth_curves(obs)
     srcs = {"observed": obs,
@@ -183,7 +200,12 @@ def main(argv=None) -> int:
         print(f"[{i + 1}/{len(setups)}] {nid} ({time.time() - t0:.0f} s) " +
               " ".join(f"{v} {r[f'T_{v}'] - r['T_observed']:+.1f}" for v in variants[1:]), file=sys.stderr, flush=True)
     df = pd.DataFrame(rows)
-    df.to_csv(out / "smoothing_bias_rows.csv", index=False)
+    df.to_csv(out / rows_file, index=False)
+    return summarise(df, variants, out, t0, a.levels)
+
+
+def summarise(df: pd.DataFrame, variants, out: Path, t0, levels: bool) -> int:
+    """Print and write (OUT/smoothing_bias.json) the per-variant summary of the rows ``df``."""
     summ = []
     for v in variants[1:]:
         dd = df[f"T_{v}"] - df["T_observed"]
@@ -201,13 +223,14 @@ def main(argv=None) -> int:
                          "q75_delta_days": float(np.quantile(x, 0.75)), "median_delta_pct": float(np.median(p)),
                          "share_later": float(np.mean(x > 0))})
     s = pd.DataFrame(summ)
-    (out / "smoothing_bias.json").write_text(json.dumps({"n_objects": len(df), "runtime_s": time.time() - t0,
+    runtime = None if t0 is None else time.time() - t0
+    (out / "smoothing_bias.json").write_text(json.dumps({"n_objects": len(df), "runtime_s": runtime,
                                                           "summary": summ}, indent=1) + "\n")
     pd.set_option("display.width", 200)
-    print(f"{len(df)} objects, {time.time() - t0:.0f} s; Delta = T(smoothed drivers) - T(observed), nominal, "
+    print(f"{len(df)} objects" + ("" if runtime is None else f", {runtime:.0f} s") + "; Delta = T(smoothed drivers) - T(observed), nominal, "
           "historical C_B")
     print(s.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
-    if a.levels:
+    if levels:
         fr = df["f81_forecast_sfu"] / df["f81_life_sfu"]
         ar = df["ap_forecast"] / df["ap_observed"]
         print(f"level part ({len(df)} objects): forecast / observed mean F81 over the life: median {fr.median():.3f} "

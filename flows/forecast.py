@@ -34,7 +34,7 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
              tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
              space_weather_file: str | None = None, cb_source: str = "tle", discos: str | None = None,
              refresh: list[str] | None = None, cb_method: str = DEFAULT_FORECAST_CB_METHOD,
-             solar_forecast: str = "default") -> dict:
+             solar_forecast: str = "default", driver_fluctuations: str = "none") -> dict:
     """Latest element sets -> C_B -> observed space weather then the MSFC forecast published by
     ``at`` (default: now, UTC) -> the deorbit distribution per object. Objects that cannot be
     forecast are listed with why; ``out``: forecast.json, forecast.md and the figure there.
@@ -42,14 +42,22 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     ``cb_source="discos"``: C_B = 2.2 xSectAvg / mass from the DISCOS table ``discos`` instead of
     the TLE estimate (objects without mass/area are listed as not forecast, with the reason).
     ``dispersion``: a fraction, or ``"auto"`` = the predictive scenario's auto d for the C_B method
-    the forecast propagates with."""
+    the forecast propagates with. ``driver_fluctuations``: ``none`` (the smooth forecast level) or
+    ``bootstrap`` (:mod:`leonid_core.spaceweather.fluctuations`), checked before anything starts."""
     from flows.ingest import watch_list_histories
+    from leonid_core.spaceweather.fluctuations import check_fluctuations
     from leonid_core.backtest.cb_source import CATALOG_CB_METHOD, check_cb_source
     from leonid_core.backtest.scenarios import forecast_dispersion
     from leonid_core.timeutil import mjd_to_iso, to_mjd
 
     dispersion = forecast_dispersion(dispersion, CATALOG_CB_METHOD if check_cb_source(cb_source) != "tle"
                                      else cb_method)  # checked before anything starts
+    try:
+        driver_fluctuations = check_fluctuations(driver_fluctuations)
+    except ValueError as exc:
+        from leonid_core.errors import UsageError
+
+        raise UsageError(str(exc)) from None
     store = stages.open_store(artefacts, refresh, runs=("ingest", "forecast"), what="a forecast")
     counter = RunCounter(["ingest", "forecast"])
     notes: list[str] = []
@@ -67,7 +75,8 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     items = [{"params": {"norad_id": nid, "at_mjd": at_mjd, "cases": int(cases), "dispersion": float(dispersion),
                          "lookback_days": lookback_days, "tle_warn_days": float(tle_warn_days),
                          "space_weather_warn_days": float(space_weather_warn_days), "cb_method": cb_method,
-                         "solar_forecast": resolve_method(solar_forecast), **sw_key,
+                         "solar_forecast": resolve_method(solar_forecast), "driver_fluctuations": driver_fluctuations,
+                         **sw_key,
                          "msfc_archive_sha": msfc_sha,
                          **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid],
                                                          "cb_method": CATALOG_CB_METHOD})},
@@ -150,13 +159,13 @@ def forecast_from_parameters(executor, histories: str = "", watch_list: str = ""
                              tle_warn_days: float = 3.0, space_weather_warn_days: float = 7.0,
                              space_weather_file: str = "", cb_source: str = "tle", discos: str = "",
                              refresh=(), solar_forecast: str = "default",
-                             cb_method: str = DEFAULT_FORECAST_CB_METHOD) -> dict:
+                             cb_method: str = DEFAULT_FORECAST_CB_METHOD, driver_fluctuations: str = "none") -> dict:
     """:func:`forecast` from the flow's typed parameters ("" / [] / "all" = the defaults)."""
     return forecast(executor, histories or None, watch_list or None, at or None, cases, dispersion,
                     None if lookback_days == "all" else float(lookback_days), out or None, artefacts or None,
                     list(norad_ids) or None, tle_warn_days, space_weather_warn_days, space_weather_file or None,
                     cb_source, discos or None, list(refresh) or None, cb_method=cb_method,
-                    solar_forecast=solar_forecast)
+                    solar_forecast=solar_forecast, driver_fluctuations=driver_fluctuations)
 
 
 @flow(name="leonid-forecast", task_runner=default_task_runner())
@@ -168,7 +177,8 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
                   refresh: list[RefreshStage] = [],  # noqa: B006
                   solar_forecast: SolarForecast = "default",
-                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_FORECAST_CB_METHOD) -> dict:
+                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_FORECAST_CB_METHOD,
+                  driver_fluctuations: Literal["none", "bootstrap"] = "none") -> dict:
     """Deorbit-date distributions of objects flying at a date: latest element sets -> C_B ->
     observed space weather, then the MSFC forecast published by the date -> Monte Carlo.
 
@@ -199,8 +209,11 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
         cb_method: seed (NRLMSISE-00 alone; the forecast's default: its p05..p95 band is calibrated,
             see DEFAULT_FORECAST_CB_METHOD) or solar-corrected (NRLMSISE-00 times the solar-activity
             density correction, the backtest's default).
+        driver_fluctuations: none (every case sees the forecast's smooth F10.7/Ap level) or bootstrap
+            (each dispersed case's drivers carry day-to-day and storm fluctuations block-bootstrapped
+            from the observed record before the date).
     """
     return forecast_from_parameters(PrefectExecutor(), histories, watch_list, at, cases, dispersion, lookback_days,
                                     out, artefacts, norad_ids, tle_warn_days, space_weather_warn_days,
                                     space_weather_file, cb_source, discos, refresh, solar_forecast,
-                                    cb_method)
+                                    cb_method, driver_fluctuations)

@@ -31,7 +31,8 @@ def forecast_object_step(store: ArtefactStore, params: dict, upstream: dict) -> 
                             catalog_cb_m2_per_kg=params.get("catalog_cb_m2_per_kg"),
                             cb_source=params.get("cb_source", "tle"), ages=ages,
                             source_file=params.get("history_file"), cb_method=params["cb_method"],
-                            solar_forecast=params["solar_forecast"])
+                            solar_forecast=params["solar_forecast"],
+                            driver_fluctuations=params.get("driver_fluctuations", "none"))
     except ValueError as exc:  # e.g. no MSFC issue / observations too old for the date
         if isinstance(exc, (ForecastNotPossible, SpaceWeatherCoverageError)):
             raise

@@ -14,6 +14,7 @@ def register(sub) -> None:
     from leonid_core.backtest.scenarios import (DEFAULT_FORECAST_CASES, DEFAULT_FORECAST_CB_METHOD,
                                                 DEFAULT_FORECAST_DISPERSION)
     from leonid_core.drag.solar_correction import CB_METHODS
+    from leonid_core.spaceweather.fluctuations import DEFAULT_FLUCTUATIONS, FLUCTUATION_CHOICES
 
     p = sub.add_parser("forecast", help="deorbit-date distribution of objects flying at a date",
                        description="Latest element sets -> C_B -> observed space weather, then the MSFC forecast "
@@ -51,6 +52,10 @@ def register(sub) -> None:
                    help="solar-cycle forecast: msfc (NASA MSFC issue as published), anchored (MSFC anchored to the "
                         "observed recent level), analog (anchored averaged with a phase-analog regression "
                         "on the observed record), default (= " + DEFAULT_SOLAR_FORECAST + ")")
+    p.add_argument("--driver-fluctuations", default=DEFAULT_FLUCTUATIONS, choices=FLUCTUATION_CHOICES,
+                   help="none (default): every case sees the forecast's smooth F10.7/Ap level; bootstrap: each "
+                        "dispersed case's drivers carry day-to-day and storm fluctuations block-bootstrapped from "
+                        "the observed record before the date (leonid_core.spaceweather.fluctuations)")
     A.add_out_dir(p, what="forecast.json, forecast.md and the deorbit-date figure")
     p.add_argument("--json", action="store_true", help="print the forecast as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -91,7 +96,7 @@ def run(args) -> int:
                   dispersion=args.dispersion, lookback_days=args.lookback_days, out=args.out,
                   artefacts=args.artefacts, refresh=refresh_stages(args), tle_warn_days=args.tle_warn_days,
                   space_weather_warn_days=args.space_weather_warn_days, space_weather_file=args.space_weather_file,
-                  solar_forecast=args.solar_forecast,
+                  solar_forecast=args.solar_forecast, driver_fluctuations=args.driver_fluctuations,
                   cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else None,
                   cb_method=args.cb_method, norad_ids=args.norad_ids)
     flow_params = {k: ("" if v is None else v) for k, v in params.items()} | {

@@ -181,17 +181,24 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
                     max_days: float = 26 * DAYS_PER_YEAR, ages: AgeThresholds = AgeThresholds(),
                     source_file: str | None = None, catalog_cb_m2_per_kg: float | None = None,
                     cb_source: str = "tle", cb_method: str = DEFAULT_CB_METHOD,
-                    solar_forecast: str = "default") -> LifetimeForecast:
+                    solar_forecast: str = "default", driver_fluctuations: str = "none") -> LifetimeForecast:
     """See the module docstring. Raises :class:`ForecastNotPossible` with the reason.
+
+    ``driver_fluctuations`` (:mod:`leonid_core.spaceweather.fluctuations`): ``none`` (the smooth
+    forecast level) or ``bootstrap`` (each dispersed case's drivers carry day-to-day and storm
+    fluctuations block-bootstrapped from the observed record before the start, the nominal case 0
+    too; the C_B window's drivers keep the smooth level).
 
     ``catalog_cb_m2_per_kg`` (with ``cb_source``, e.g. ``discos``): propagate with this catalog
     C_B instead of the estimate from the element sets (sigma unknown). ``cb_method``
     (``solar-corrected``, the default, or ``seed``) as in the backtest: the density correction of
     :mod:`leonid_core.drag.solar_correction` in the C_B estimate and the propagation."""
     from leonid_core.io.msfc_files import default_archive
+    from leonid_core.spaceweather.fluctuations import check_fluctuations, with_fluctuations
     from leonid_core.spaceweather.forecast_methods import resolve_method
     from leonid_core.spaceweather.msfc import select_issue
 
+    driver_fluctuations = check_fluctuations(driver_fluctuations)
     day = mjd_to_iso(at_mjd)[:10]
     t = table[table["epoch_mjd"] <= at_mjd].sort_values("epoch_mjd")
     if len(t) < 3:
@@ -242,6 +249,10 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
                                                      forecast=sw, start_mjd=start)
     if n_skipped:
         warnings.append(f"{n_skipped} element set(s) after the last observed space-weather day not used for C_B")
+    try:
+        sw = with_fluctuations(sw, history, driver_fluctuations)
+    except ValueError as exc:  # too short a record before the start for the pool
+        raise ForecastNotPossible(f"object {norad_id}: driver fluctuations not possible: {exc}") from None
     res = propagate(mean_elements_from_row(row), start, cb.cb_m2_per_kg, sw, scale=cases.scale,
                     case=np.arange(cases.n_cases), max_days=max_days, density_factor=correction)
     d = np.where(res.status == STATUS_DEORBITED, res.deorbit_mjd, np.nan)
@@ -255,7 +266,7 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
         "space_weather_age_days": sw_age, "forecast_gap_days": max(sw_gap, 0.0),
         "msfc_issue": issue.name, "msfc_issue_published": mjd_to_iso(issue.published_mjd())[:10],
         "msfc_issue_age_days": issue_age, "dispersion": float(dispersion), "solar_forecast": method,
-        "cb_method": cb_method,
+        "cb_method": cb_method, "driver_fluctuations": driver_fluctuations,
     }
     if anchored is not None:
         inputs["anchored_forecast"] = (anchored.anchored if method == "analog" else anchored).describe()

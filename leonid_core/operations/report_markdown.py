@@ -15,6 +15,8 @@ def forecast_markdown(summary: dict, figure: str | None = None) -> str:
     lines.append(f"{len(fc)} of {n_items} object(s) forecast; deorbit = mean SMA altitude below 300 km; "
                  f"{fc[0]['n_cases'] if fc else 0} Monte Carlo cases each (drag scale and solar-flux dispersion"
                  + (f", d = {fc[0]['inputs']['dispersion']:g}" if fc and "dispersion" in fc[0].get("inputs", {}) else "")
+                 + (f"; driver fluctuations: {fc[0]['inputs']['driver_fluctuations']}"
+                    if fc and "driver_fluctuations" in fc[0].get("inputs", {}) else "")
                  + ").")
     lines.append("")
     for n in summary.get("notes", []):

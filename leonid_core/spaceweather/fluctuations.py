@@ -62,7 +62,8 @@ from leonid_core.spaceweather.climatology import monthly_means, replace_flare_bu
 from leonid_core.spaceweather.source import MsisInputs, SpaceWeatherCoverageError, check_coverage
 from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso
 
-__all__ = ["BLOCK_DAYS", "FLUCTUATION_CHOICES", "FluctuationPool", "FluctuatingForecast", "with_fluctuations"]
+__all__ = ["BLOCK_DAYS", "DEFAULT_FLUCTUATIONS", "FLUCTUATION_CHOICES", "FluctuationPool", "FluctuatingForecast",
+           "check_fluctuations", "with_fluctuations"]
 
 BLOCK_DAYS = 27
 LEVEL_EDGES_SFU = np.array([85.0, 120.0, 160.0])  # bins: < 85, 85-120, 120-160, > 160 sfu
@@ -72,7 +73,17 @@ PAD_DAYS = 3  # days before the start mapped too (the 57 h ap history of the fir
 SEED = 20261219
 #: the option's values: ``bootstrap`` (this module) or ``none`` (the smooth forecast, the seed's)
 FLUCTUATION_CHOICES = ("bootstrap", "none")
-DEFAULT_FLUCTUATIONS = "bootstrap"
+#: the product's default (``leonid forecast``, the backtest's predictive scenario): the smooth
+#: forecast, the seed's, until fluctuations improve the predictive scenario out of sample
+DEFAULT_FLUCTUATIONS = "none"
+
+
+def check_fluctuations(mode: str) -> str:
+    """``mode`` normalised (``bootstrap`` / ``none``); ValueError naming the choices otherwise."""
+    m = str(mode).strip().lower()
+    if m not in FLUCTUATION_CHOICES:
+        raise ValueError(f"unknown driver fluctuations {mode!r}; expected one of {', '.join(FLUCTUATION_CHOICES)}")
+    return m
 
 
 def _daily_smooth13(dates, values):
@@ -268,9 +279,6 @@ def with_fluctuations(source, history, mode: str = DEFAULT_FLUCTUATIONS):
     """``source`` (a forecast from its ``start_mjd``) with driver fluctuations ``mode``:
     ``bootstrap`` -> :class:`FluctuatingForecast` from the record before the start, ``none`` ->
     ``source`` unchanged (the smooth forecast)."""
-    m = str(mode).strip().lower()
-    if m == "none":
+    if check_fluctuations(mode) == "none":
         return source
-    if m != "bootstrap":
-        raise ValueError(f"unknown driver fluctuations {mode!r}; expected one of {', '.join(FLUCTUATION_CHOICES)}")
     return FluctuatingForecast(source, FluctuationPool.from_history(history, source.start_mjd))
