@@ -43,7 +43,7 @@ def check_parameters(histories: str, scenarios, dispersions, cases: int, predict
                      lookback_days: float, lead_days: float, n_boot: int, lookback_study,
                      space_weather_file: str, cb_source: str = "tle", discos: str = "",
                      compare_cb_sources: bool = False, solar_forecast: str = "default",
-                     cb_method: str = DEFAULT_CB_METHOD) -> list[str]:
+                     cb_method: str = DEFAULT_CB_METHOD, driver_fluctuations: str = "none") -> list[str]:
     """Validate a backtest's parameters before anything runs (runs triggered from the UI
     are not checked by the CLI); returns the resolved scenarios. Raises UsageError."""
     try:
@@ -75,6 +75,10 @@ def check_parameters(histories: str, scenarios, dispersions, cases: int, predict
         raise UsageError(f"solar_forecast {solar_forecast!r}: choose from {', '.join(METHOD_CHOICES)}")
     if cb_method not in CB_METHODS:
         raise UsageError(f"cb_method {cb_method!r}: choose from {', '.join(CB_METHODS)}")
+    from leonid_core.spaceweather.fluctuations import FLUCTUATION_CHOICES
+
+    if driver_fluctuations not in FLUCTUATION_CHOICES:
+        raise UsageError(f"driver_fluctuations {driver_fluctuations!r}: choose from {', '.join(FLUCTUATION_CHOICES)}")
     if cb_source not in CB_SOURCES:
         raise UsageError(f"cb_source {cb_source!r}: choose from {', '.join(CB_SOURCES)}")
     if (cb_source != "tle" or compare_cb_sources) and not discos:
@@ -92,13 +96,13 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
              n_boot: int = S.DEFAULT_N_BOOT, norad_ids=(), artefacts: str = "", space_weather_file: str = "",
              figures: bool = True, lookback_study=(), refresh=(), cb_source: str = "tle", discos: str = "",
              compare_cb_sources: bool = False, solar_forecast: str = "default",
-             cb_method: str = DEFAULT_CB_METHOD) -> dict:
+             cb_method: str = DEFAULT_CB_METHOD, driver_fluctuations: str = "none") -> dict:
     """Run the backtest on ``executor``; returns the run summary (also OUT/summary.json).
     Parameters as :func:`backtest_flow`; empty strings / lists mean the documented default."""
     t0 = time.perf_counter()
     names = check_parameters(histories, scenarios, dispersions, cases, predictive_cases, lookback_days,
                              lead_days, n_boot, lookback_study, space_weather_file, cb_source, discos,
-                             compare_cb_sources, solar_forecast, cb_method)
+                             compare_cb_sources, solar_forecast, cb_method, driver_fluctuations)
     store = stages.open_store(artefacts or None, refresh, runs=S.STAGES, what="a backtest")
     hist_dir = str(Path(histories or stages.embedded_sample_dir()).resolve())
     out = str(Path(out).resolve()) if out else str(
@@ -108,7 +112,8 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
         predictive_cases=predictive_cases, lookback_days=lookback_days, lead_days=lead_days, n_boot=n_boot,
         norad_ids=norad_ids, lookback_study=lookback_study, refresh=refresh, figures=figures,
         cb_source="tle,discos" if compare_cb_sources else cb_source, discos=discos,
-        solar_forecast=resolve_method(solar_forecast), cb_method=cb_method)
+        solar_forecast=resolve_method(solar_forecast), cb_method=cb_method,
+        driver_fluctuations=driver_fluctuations)
     log = executor.logger()
     log.info("backtest: outputs go to %s (report artifact %r when done)", out, REPORT_KEY)
     if executor.uses_prefect:
@@ -144,7 +149,8 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
             for d in ds:
                 pk = stages.propagate_stage(executor, store, counter, cb_keys, scenario, float(d), n, lookback_days,
                                             sw_params, catalog_cb=catalog, cb_source=src,
-                                            solar_forecast=solar_forecast, cb_method=cb_method)
+                                            solar_forecast=solar_forecast, cb_method=cb_method,
+                                            driver_fluctuations=driver_fluctuations)
                 sk = stages.score_stage(executor, store, counter, pk, scenario, float(d), n_boot, cb_source=src)
                 runs[name]["entries"].append({"dispersion": float(d), "score_key": sk, "propagate_keys": pk,
                                               "cases": n, "cb_source": src})
@@ -166,7 +172,7 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
     per = outputs["per_scenario"]
     if figures and per:
         rep.write_example_figure(store, per, cb_keys, sw_params, Path(out), lookback_days, catalog,
-                                 solar_forecast, cb_method)
+                                 solar_forecast, cb_method, driver_fluctuations)
     test_set = write_test_set(store, out, ingested, cb_keys, catalog, figures=figures)
     table2, comparison = rr.table2_rows(per), []
     if compare_cb_sources:
@@ -180,6 +186,7 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
         runtime_s=time.perf_counter() - t0, table2=table2,
         extra={"cb_source": parameters["cb_source"], "discos": discos_summary, "space_weather_rows": sw_rows,
                "solar_forecast": parameters["solar_forecast"], "cb_method": cb_method,
+               "driver_fluctuations": driver_fluctuations,
                "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
                "test_set": test_set},
         paths={"histories": hist_dir, "artefacts": str(store.url), "out": out})
@@ -246,9 +253,10 @@ def backtest_flow(histories: str = "", out: str = "", scenarios: list[ScenarioCh
                   lookback_study: list[float] = [], refresh: list[RefreshStage] = [],  # noqa: B006
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
                   compare_cb_sources: bool = False, solar_forecast: SolarForecast = "default",
-                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD) -> dict:
+                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD,
+                  driver_fluctuations: Literal["none", "bootstrap"] = "none") -> dict:
     """Backtest lifetime predictions against decayed objects (the whitepaper's validation)."""
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,
                     lookback_days, lead_days, n_boot, norad_ids, artefacts, space_weather_file, figures,
                     lookback_study, refresh, cb_source, discos, compare_cb_sources, solar_forecast,
-                    cb_method)
+                    cb_method, driver_fluctuations)

@@ -75,8 +75,9 @@ def forecast(executor, histories: str | None = None, watch_list: str | None = No
     items = [{"params": {"norad_id": nid, "at_mjd": at_mjd, "cases": int(cases), "dispersion": float(dispersion),
                          "lookback_days": lookback_days, "tle_warn_days": float(tle_warn_days),
                          "space_weather_warn_days": float(space_weather_warn_days), "cb_method": cb_method,
-                         "solar_forecast": resolve_method(solar_forecast), "driver_fluctuations": driver_fluctuations,
-                         **sw_key,
+                         "solar_forecast": resolve_method(solar_forecast), **sw_key,
+                         # in the key only when not smooth: the smooth forecasts' keys stay as they were
+                         **({} if driver_fluctuations == "none" else {"driver_fluctuations": driver_fluctuations}),
                          "msfc_archive_sha": msfc_sha,
                          **({} if catalog is None else {"cb_source": cb_source, "catalog_cb_m2_per_kg": catalog[nid],
                                                          "cb_method": CATALOG_CB_METHOD})},

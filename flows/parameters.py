@@ -39,6 +39,10 @@ PARAMETER_DOCS: dict[str, str] = {
     "solar_forecast": "The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as published), anchored "
                       "(MSFC anchored to the observed level), analog (anchored averaged with a phase-analog "
                       "regression on the observed record), default (= anchored).",
+    "driver_fluctuations": "The predictive scenario's driver fluctuations: none (every case sees the solar "
+                           "forecast's smooth F10.7/Ap level) or bootstrap (each case's drivers carry day-to-day "
+                           "and storm fluctuations block-bootstrapped from the observed record before the start; "
+                           "leonid_core.spaceweather.fluctuations).",
 }
 
 _WIDTH = 108

@@ -140,9 +140,10 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
                     cases: int, lookback_days: float = 30.0, sw_params: dict | None = None,
                     catalog_cb: dict[int, float] | None = None, cb_source: str = "tle",
                     solar_forecast: str = "default", cb_method: str = DEFAULT_CB_METHOD, *,
-                    label: str = "") -> dict[int, str]:
+                    label: str = "", driver_fluctuations: str = "none") -> dict[int, str]:
     """One propagate artefact per object -> {norad_id: propagate key}. The predictive scenario's
-    key carries the resolved solar-cycle forecast method (``default`` -> its name). ``label``
+    key carries the resolved solar-cycle forecast method (``default`` -> its name) and, when not
+    ``none``, its ``driver_fluctuations`` (so the smooth runs' keys stay as they were). ``label``
     names the tasks (default ``"<scenario> d=<d>"``).
 
     ``cb_source`` other than ``tle`` (e.g. ``discos``): only the objects of ``catalog_cb``
@@ -160,6 +161,8 @@ def propagate_stage(executor, store, counter, cb_keys: dict[int, str], scenario:
 
         params["solar_forecast"] = resolve_method(solar_forecast)
         params["msfc_archive_sha"] = bt.msfc_archive_sha()  # a new or changed issue recomputes
+        if driver_fluctuations != "none":
+            params["driver_fluctuations"] = str(driver_fluctuations)
     if cb_source == "tle":
         objects = [(nid, k, params, "") for nid, k in sorted(cb_keys.items())]
     else:

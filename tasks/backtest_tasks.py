@@ -188,7 +188,8 @@ def propagate_object(store: ArtefactStore, params: dict, upstream: dict) -> dict
                          archive=msfc_archive(params) if params["scenario"] == "predictive" else None,
                          lookback_days=float(params["lookback_days"]), cb=cb,
                          solar_forecast=params.get("solar_forecast", "msfc"),  # only predictive keys carry it
-                         cb_method=params["cb_method"])
+                         cb_method=params["cb_method"],
+                         fluctuations=params.get("driver_fluctuations", "none"))  # absent: smooth
     return {"predictions": out.predictions.assign(cb_source=cb_source),
             "cb": {**out.cb.to_dict(), "cb_source": cb_source, "space_weather": out.space_weather}}
 

@@ -116,7 +116,7 @@ def _figures(store, out: Path, name: str, res: dict, sweep: list[dict], cb_sourc
 def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str, dispersion: float, cases: int,
                                space_weather_file: str, out_png: Path, lookback_days: float = 30.0,
                                catalog_cb: float | None = None, solar_forecast: str = "default",
-                               cb_method: str = "solar-corrected") -> Path:
+                               cb_method: str = "solar-corrected", driver_fluctuations: str = "none") -> Path:
     """Re-run one object's cases with the element history recorded and draw Figure 8
     (``catalog_cb`` [m^2/kg]: with that catalog C_B instead of the TLE estimate)."""
     from leonid_core.backtest.cb_source import catalog_cb_estimate
@@ -132,7 +132,8 @@ def example_propagation_figure(store: ArtefactStore, cb_key: str, scenario: str,
     cb = None if catalog_cb is None else catalog_cb_estimate(catalog_cb, setup.start_mjd, str(setup.norad_id))
     p = predict_object(setup, scenario, dispersion, cases, hist, lookback_days=lookback_days, record_history=True,
                        archive=default_archive() if scenario == "predictive" else None, cb=cb,
-                       solar_forecast=solar_forecast, cb_method=cb_method)
+                       solar_forecast=solar_forecast, cb_method=cb_method,
+                       fluctuations=driver_fluctuations if scenario == "predictive" else "none")
     sets = setup.inst_to_truth.sets
     sets = sets[sets["epoch_mjd"] >= setup.start_mjd - 30]
     t0, t1 = setup.start_mjd - 5, setup.truth_mjd + 60
@@ -165,7 +166,7 @@ def exclusions_csv(path: Path, excluded) -> Path:
 
 def write_example_figure(store: ArtefactStore, per_scenario: dict, cb_keys: dict[int, str], sw_params: dict,
                          out: Path, lookback_days: float, catalog_cb: dict[int, float], solar_forecast: str = "default",
-                         cb_method: str = "solar-corrected") -> Path | None:
+                         cb_method: str = "solar-corrected", driver_fluctuations: str = "none") -> Path | None:
     """OUTDIR/example_propagation.png (whitepaper Figure 8): the object with the median CRPS
     (:func:`leonid_core.backtest.run_report.example_object`) of the first run, at its chosen d;
     a catalog-C_B run propagates its catalog C_B against plain NRLMSISE-00 (as its predictions).
@@ -182,7 +183,7 @@ def write_example_figure(store: ArtefactStore, per_scenario: dict, cb_keys: dict
         store, cb_keys[nid], res["chosen"]["scenario"], res["chosen"]["dispersion"], res["cases"],
         sw_params["space_weather_file"], Path(out) / "example_propagation.png", lookback_days,
         catalog_cb=None if tle else catalog_cb.get(nid), solar_forecast=solar_forecast,
-        cb_method=cb_method if tle else CATALOG_CB_METHOD)
+        cb_method=cb_method if tle else CATALOG_CB_METHOD, driver_fluctuations=driver_fluctuations)
 
 
 def write_lookback_study(store: ArtefactStore, out_dir: str | Path, study_runs: list[dict], *,

@@ -61,6 +61,10 @@ def register(sub) -> None:
                         "whitepaper's), anchored (MSFC anchored to the observed recent level), analog (anchored averaged "
                         "with a phase-analog regression on the observed record), default (= "
                         + DEFAULT_SOLAR_FORECAST + ")")
+    p.add_argument("--driver-fluctuations", default="none", choices=("none", "bootstrap"),
+                   help="predictive scenario: none (default; every case sees the solar forecast's smooth F10.7/Ap "
+                        "level) or bootstrap (each case's drivers carry day-to-day and storm fluctuations "
+                        "block-bootstrapped from the observed record before the start)")
     A.add_norad_ids(p)
     A.add_space_weather_file(p)
     p.add_argument("--n-boot", type=A.positive_int, default=S.DEFAULT_N_BOOT,
@@ -103,7 +107,7 @@ def flow_parameters(args) -> dict:
                 lookback_study=args.lookback_study or [], refresh=refresh_stages(args) or [],
                 cb_source=args.cb_source, discos=str(Path(args.discos).resolve()) if args.discos else "",
                 compare_cb_sources=bool(args.compare_cb_sources), solar_forecast=args.solar_forecast,
-                cb_method=args.cb_method)
+                cb_method=args.cb_method, driver_fluctuations=args.driver_fluctuations)
 
 
 def run(args) -> int:

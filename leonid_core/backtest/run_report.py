@@ -93,7 +93,8 @@ def sweep_table(per_scenario: Mapping[str, Mapping[str, Any]]) -> list[dict]:
 def run_parameters(*, histories: str, out: str, scenarios: Sequence[str], dispersions: Sequence[float],
                    cases: int, predictive_cases: int, lookback_days: float, lead_days: float, n_boot: int,
                    norad_ids: Sequence[int], lookback_study: Sequence[float], refresh: Sequence[str], figures: bool,
-                   cb_source: str, discos: str | None, solar_forecast: str, cb_method: str) -> dict:
+                   cb_source: str, discos: str | None, solar_forecast: str, cb_method: str,
+                   driver_fluctuations: str = "none") -> dict:
     """The ``parameters`` entry of ``summary.json``: the run's resolved parameters, empty
     dispersions as ``"auto"`` and empty ids as ``"all"``."""
     return {"histories": histories, "out": out, "scenarios": list(scenarios),
@@ -102,7 +103,7 @@ def run_parameters(*, histories: str, out: str, scenarios: Sequence[str], disper
             "lead_days": float(lead_days), "n_boot": int(n_boot), "norad_ids": list(norad_ids) or "all",
             "lookback_study": list(lookback_study), "refresh": list(refresh), "figures": bool(figures),
             "cb_source": cb_source, "discos": discos or None, "solar_forecast": solar_forecast,
-            "cb_method": cb_method}
+            "cb_method": cb_method, "driver_fluctuations": driver_fluctuations}
 
 
 def lookback_study_entry(lookback_days: float, sweep: Sequence[Mapping[str, Any]]) -> dict:
