@@ -7,9 +7,10 @@ observed ones? No forecast is involved.
 
 The solar-cycle forecast gives NRLMSISE-00 a smooth driver: daily F10.7 = F81 = the forecast
 level, every 3-hourly ap = a smooth Ap curve. Real drivers fluctuate (27-day rotation, flares,
-storms with Ap 50-200) and the density is a convex function of them, so the mean density
-under fluctuating drivers exceeds the density at the mean driver (Jensen): a smooth driver of
-the right level still predicts too late. Measured here on the shared set-ups (the backtest's
+storms with Ap 50-200), so the mean density under fluctuating drivers differs from the density
+at the mean driver (Jensen): mildly convex in the flux (fluctuations add drag), concave in ap
+(NRLMSISE-00's geomagnetic term saturates: fluctuations remove drag). Which wins, and by how
+much of the remaining life, is measured here on the shared set-ups (the backtest's
 ``cb`` stage artefacts in ``$LEONID_ARTEFACTS``, see bench/accuracy/common.py): the
 historical scenario's nominal case (C_B of the 30 days before the start, seed method, scale 1)
 is propagated from the start with

@@ -97,7 +97,8 @@ def test_fluctuations_keep_the_forecast_level_and_look_like_the_record(parts):
 def test_fluctuations_lower_the_mean_density_as_the_record_does(parts):
     """Physics: NRLMSISE-00's density is concave in ap (its geomagnetic term saturates), so the
     observed, storm-structured drivers give LESS mean density at 450 km than their smooth mean
-    (bench/smoothing_bias.py: about 1-2.5 %); the bootstrapped drivers reproduce that sign."""
+    (bench/smoothing_bias.py on the 90 shared objects: smooth drivers decay 3.2 % of the remaining
+    life earlier, 2.8 % from ap); the bootstrapped drivers reproduce that sign."""
     import pymsis
 
     from leonid_core.spaceweather.fluctuations import with_fluctuations

@@ -6,13 +6,22 @@ A solar-cycle forecast (:mod:`leonid_core.spaceweather.solar_forecast`) predicts
 the 13-month smoothed F10.7 and Ap. Fed to NRLMSISE-00 as it is (daily F10.7 = F81 = the level,
 every 3-hourly ap = a smooth Ap), it describes an atmosphere that never meets a solar rotation
 (the 27-day modulation of F10.7 by 10-30 %), a flare or a geomagnetic storm (ap 50-400 for hours).
-NRLMSISE-00's thermospheric density is a CONVEX function of its drivers above ~250 km: the
-exospheric temperature rises about linearly with F10.7, F81 and ap, and the density at a fixed
-altitude grows roughly exponentially with the temperature (the scale height grows with it). So
-by Jensen's inequality the mean density over fluctuating drivers exceeds the density at their
-mean: a smooth driver of the right level underestimates the drag and predicts the decay too late
-(measured on the shared set with the observed record and its smoothed copy:
-``bench/smoothing_bias.py``, bench/README.md "Smoothing bias").
+The mean density over fluctuating drivers differs from the density at their mean (Jensen), with
+a sign set by the curvature of NRLMSISE-00 in each driver:
+
+* F10.7 / F81: the density at a fixed altitude grows faster than linearly with the exospheric
+  temperature, which rises about linearly with the flux, so the density is mildly CONVEX in the
+  flux (fluctuations add drag); but the daily-flux term is small beside the F81 term, and F81
+  itself hardly fluctuates;
+* ap: NRLMSISE-00's geomagnetic term saturates (its g0 function of the 3-hourly ap history), so
+  the density is CONCAVE in ap: storms add less than quiet days remove, and fluctuating ap of a
+  given mean gives LESS drag than the smooth mean.
+
+Measured on the 90 shared objects with the observed record against copies smoothed to the same
+level (``bench/smoothing_bias.py``, bench/README.md "Smoothing bias"): smooth drivers predict the
+decay EARLIER, median -3.2 % of the remaining life (-11 d; every object earlier), -2.8 % from
+ap and -0.2 % from the flux. So a smooth forecast driver does NOT explain the predictive
+scenario's late bias: it hides about 3 % of it.
 
 What
 ----
