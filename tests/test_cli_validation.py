@@ -183,3 +183,20 @@ def test_damaged_discos_table_is_a_data_error_before_anything_runs(capsys, tmp_p
     bad.write_bytes(b"PAR1" + bytes(range(256)) * 8)
     argv = [str(tmp_path / "out") if a == "OUT" else a for a in cmd] + ["--discos", str(bad)]
     _fails(capsys, argv, 1, str(bad), "not a readable DISCOS table")
+
+
+def test_driver_fluctuations_choice_is_checked_before_anything_runs(capsys, tmp_path):
+    """``--driver-fluctuations`` (backtest and forecast) takes none or bootstrap; the flow's own
+    check (runs started from the UI) says the same before any stage starts."""
+    from flows.backtest import check_parameters
+    from leonid_core.errors import UsageError
+
+    for cmd in (["backtest", "--out", str(tmp_path / "o")], ["forecast"]):
+        with pytest.raises(SystemExit) as exc:
+            main(cmd + ["--driver-fluctuations", "gaussian", "--no-prefect"])
+        assert exc.value.code == 2 and "--driver-fluctuations" in capsys.readouterr().err
+    ok = dict(histories="", scenarios=["predictive"], dispersions=[], cases=2, predictive_cases=2,
+              lookback_days=30.0, lead_days=365.0, n_boot=10, lookback_study=[], space_weather_file="")
+    assert check_parameters(**ok, driver_fluctuations="bootstrap") == ["predictive"]
+    with pytest.raises(UsageError, match="driver_fluctuations 'gaussian'"):
+        check_parameters(**ok, driver_fluctuations="gaussian")

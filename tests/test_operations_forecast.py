@@ -66,6 +66,8 @@ def test_forecast_at_a_date_reports_ages_probabilities_and_writes_the_report(cap
 
     assert inp["dispersion"] == AUTO_DISPERSION[DEFAULT_FORECAST_CB_METHOD]["predictive"]
     assert f"d = {inp['dispersion']:g}" in md
+    # the drivers: the forecast's smooth level unless --driver-fluctuations bootstrap (recorded either way)
+    assert inp["driver_fluctuations"] == "none" and "driver fluctuations: none" in md
 
 
 def test_forecast_dispersion_auto_follows_the_cb_method_and_a_number_overrides_it(monkeypatch):
@@ -86,6 +88,22 @@ def test_forecast_rejects_a_bad_dispersion_before_anything_starts(capsys):
     with pytest.raises(SystemExit) as e:
         main(["forecast", "--histories", str(SAMPLE), "--dispersion", "0.1,0.2", "--no-prefect"])
     assert e.value.code == 2 and "one dispersion expected" in capsys.readouterr().err
+
+
+def test_forecast_driver_fluctuations_are_recorded_and_a_bad_choice_is_refused_before_anything_starts(capsys):
+    args = ["forecast", "--histories", str(SAMPLE), "--norad-ids", "41459", "--at", "2024-01-01", "--cases", "4",
+            "--no-prefect", "--json"]
+    with pytest.raises(SystemExit) as e:
+        main(args + ["--driver-fluctuations", "gaussian"])
+    assert e.value.code == 2 and "--driver-fluctuations" in capsys.readouterr().err
+    assert main(args) == 0
+    smooth = json.loads(capsys.readouterr().out)["forecasts"][0]
+    assert main(args + ["--driver-fluctuations", "bootstrap"]) == 0
+    fl = json.loads(capsys.readouterr().out)["forecasts"][0]
+    assert fl["inputs"]["driver_fluctuations"] == "bootstrap" and smooth["inputs"]["driver_fluctuations"] == "none"
+    assert "block-bootstrapped" in fl["space_weather"]
+    assert fl["cb_m2_per_kg"] == smooth["cb_m2_per_kg"]  # the C_B window keeps the smooth drivers
+    assert fl["deorbit_quantiles_mjd"]["p50"] != smooth["deorbit_quantiles_mjd"]["p50"]
 
 
 def test_forecast_with_the_msfc_issue_as_published(capsys):
