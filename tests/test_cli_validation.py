@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from flows import runtime
+from flows.backtest import check_parameters  # imported here: the module builds its task runner at import
 from flows.cli import main
 
 SEED = ["propagate", "--perigee-km", "480", "--apogee-km", "620", "--inc-deg", "51.5", "--cb", "0.033",
@@ -188,7 +189,6 @@ def test_damaged_discos_table_is_a_data_error_before_anything_runs(capsys, tmp_p
 def test_driver_fluctuations_choice_is_checked_before_anything_runs(capsys, tmp_path):
     """``--driver-fluctuations`` (backtest and forecast) takes none or bootstrap; the flow's own
     check (runs started from the UI) says the same before any stage starts."""
-    from flows.backtest import check_parameters
     from leonid_core.errors import UsageError
 
     for cmd in (["backtest", "--out", str(tmp_path / "o")], ["forecast"]):
