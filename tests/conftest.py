@@ -38,10 +38,12 @@ os.environ["LEONID_ARTEFACTS"] = os.path.join(_SESSION_DIR, "artefacts")
 
 @pytest.fixture(scope="session")
 def prefect_api():
-    """One temporary local Prefect API for the session (ephemeral-mode server)."""
+    """One temporary local Prefect API for the session (ephemeral-mode server). Its start (database
+    migrations included) is given 180 s: on a loaded 2-core machine it took more than the CLI's 60 s
+    and every test using it errored at set-up."""
     from flows import runtime
 
-    with runtime.prefect_api() as url:
+    with runtime.prefect_api(startup_timeout_s=180.0) as url:
         yield url
 
 
