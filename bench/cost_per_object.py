@@ -40,6 +40,8 @@ from pathlib import Path
 import pandas as pd
 
 REPO = Path(__file__).resolve().parents[1]
+#: ``leonid backtest``'s exit status when some objects were excluded (flows.commands._exit)
+EXIT_EXCLUDED = 4
 
 #: profile categories: (label, predicate on (file, function name)); the first match wins
 CATEGORIES = [
@@ -84,7 +86,7 @@ def measure(code_root: Path, hist: Path, cases: int, work: Path, label: str) -> 
                        capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if p.returncode != 0:
+    if p.returncode not in (0, EXIT_EXCLUDED):  # 4: some objects excluded (listed), the rest scored
         raise SystemExit(f"{label}: backtest failed ({p.returncode}):\n{p.stderr[-4000:]}")
     summary = json.loads((out / "summary.json").read_text())
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
