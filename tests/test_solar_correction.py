@@ -174,7 +174,7 @@ def sample_setup():
     return setup, table, hist
 
 
-def test_no_information_after_the_start_is_used(sample_setup):
+def test_no_information_after_the_start_is_used(sample_setup, monkeypatch):
     """Every element set after the start replaced by garbage (SMA and plane perturbed): the
     historical and predictive predictions of both C_B methods are identical. The space weather
     after the start is mutated too for the predictive scenario (here beyond the 40 days the
@@ -197,7 +197,10 @@ def test_no_information_after_the_start_is_used(sample_setup):
     sw = HistoricalSpaceWeather(hist)
     mutated = dataclasses.replace(setup, inst_to_truth=instantaneous_cb(table["line1"].tolist(), l2, sw))
     hist_m = dataclasses.replace(hist, f107_obs=np.where(hist.mjd > setup.start_mjd + 41, 300.0, hist.f107_obs))
-    for method in ("seed", "solar-corrected"):
+    from test_known_at_start import METHOD_FORMS, use_form
+
+    for method, form in METHOD_FORMS:  # seed, and solar-corrected in both forms
+        use_form(monkeypatch, form)
         for scenario, h2 in (("historical", hist), ("predictive", hist_m)):
             arch = default_archive() if scenario == "predictive" else None
             a = predict_object(setup, scenario, 0.2, 4, hist, cb_method=method, archive=arch).predictions

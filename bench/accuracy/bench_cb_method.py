@@ -1,12 +1,15 @@
-"""Cost of the solar-corrected C_B method against the seed method, side by side.
+"""Cost of the solar-corrected C_B method (both forms) against the seed method, side by side.
 
     python bench/accuracy/bench_cb_method.py [--objects 4] [--repeats 3] [--scenario historical]
 
 Times :func:`leonid_core.backtest.predict.predict_object` (C_B estimate from the stored pair
-tables, the 21 dispersed cases, batched propagation: the propagate stage of a backtest) for
-both methods on the same objects, interleaved (seed, corrected, seed, ...) so machine load
-hits both alike, and prints the ratio of the summed medians (target: <= 1.20). The set-ups
-(the cb stage, identical for both methods) come from the artefact store (see common.py).
+tables, the 21 dispersed cases, batched propagation: the propagate stage of a backtest) for the
+seed method and the two forms of solar-corrected (the F81 power law, the response fraction of
+leonid_core.drag.response_correction) on the same objects, interleaved (seed, power law,
+response, seed, ...) so machine load hits all alike, and prints the ratios of the summed
+medians (target: <= 1.20). The response table is built once per process before the timing and
+its cost printed apart. The set-ups (the cb stage, identical for every method) come from the
+artefact store (see common.py).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import history, load_setups  # noqa: E402
 
 from leonid_core.backtest.predict import predict_object  # noqa: E402
+from leonid_core.drag.response_correction import ResponseDensityCorrection, response_table  # noqa: E402
+from leonid_core.drag.solar_correction import SolarDensityCorrection  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -35,23 +40,30 @@ def main(argv=None) -> int:
     setups = load_setups()
     ids = sorted(setups)[:: max(1, len(setups) // args.objects)][: args.objects]
     hist = history()
+    t0 = time.perf_counter()
+    response_table()
+    print(f"response table (once per process): {time.perf_counter() - t0:.2f} s")
+    variants = {"seed": ("seed", None), "power-law": ("solar-corrected", SolarDensityCorrection()),
+                "response": ("solar-corrected", ResponseDensityCorrection())}
     for nid in ids[:1]:  # compile / warm caches outside the timing
-        predict_object(setups[nid], args.scenario, args.dispersion, 2, hist, cb_method="solar-corrected")
-    times = {"seed": {n: [] for n in ids}, "solar-corrected": {n: [] for n in ids}}
+        for m, c in variants.values():
+            predict_object(setups[nid], args.scenario, args.dispersion, 2, hist, cb_method=m, coefficients=c)
+    times = {v: {n: [] for n in ids} for v in variants}
     for _ in range(args.repeats):
         for nid in ids:
-            for method in ("seed", "solar-corrected"):
+            for v, (m, c) in variants.items():
                 t0 = time.perf_counter()
-                predict_object(setups[nid], args.scenario, args.dispersion, args.cases, hist, cb_method=method)
-                times[method][nid].append(time.perf_counter() - t0)
-    med = {m: np.array([np.median(v[n]) for n in ids]) for m, v in times.items()}
+                predict_object(setups[nid], args.scenario, args.dispersion, args.cases, hist, cb_method=m,
+                               coefficients=c)
+                times[v][nid].append(time.perf_counter() - t0)
+    med = {v: np.array([np.median(t[n]) for n in ids]) for v, t in times.items()}
     for i, nid in enumerate(ids):
-        print(f"object {nid}: seed {med['seed'][i]:.2f} s, solar-corrected {med['solar-corrected'][i]:.2f} s, "
-              f"ratio {med['solar-corrected'][i] / med['seed'][i]:.3f}")
-    ratio = med["solar-corrected"].sum() / med["seed"].sum()
+        print(f"object {nid}: " + ", ".join(f"{v} {med[v][i]:.2f} s" for v in variants))
+    tot = {v: med[v].sum() for v in variants}
     print(f"{args.scenario}, {args.cases + 1} cases, {len(ids)} objects x {args.repeats} repeats: "
-          f"seed {med['seed'].sum():.2f} s, solar-corrected {med['solar-corrected'].sum():.2f} s, "
-          f"ratio {ratio:.3f} (target <= 1.20)")
+          + ", ".join(f"{v} {tot[v]:.2f} s" for v in variants)
+          + f"; ratio power-law/seed {tot['power-law'] / tot['seed']:.3f}, response/seed {tot['response'] / tot['seed']:.3f}, "
+          f"response/power-law {tot['response'] / tot['power-law']:.3f} (target <= 1.20)")
     return 0
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from leonid_core.drag.response_correction import response_term
 from leonid_core.drag.solar_correction import SolarDensityCorrection, design_terms
 
 #: time step of the interval means of the design terms [days]
@@ -40,6 +41,29 @@ def delta_terms(start_mjd: float, truth_mjd: float, lookback_days: float, space_
     """``<phi>_window - <phi>_year`` of one object (window: the lookback before the start)."""
     return (mean_terms(start_mjd - lookback_days, start_mjd, space_weather)
             - mean_terms(start_mjd, truth_mjd, space_weather))
+
+
+def mean_response_term(t0_mjd: float, t1_mjd: float, sets, space_weather) -> float:
+    """Time mean over ``[t0, t1]`` (UTC MJD) of the response correction's term ``-S(h, F81)``
+    (:mod:`leonid_core.drag.response_correction`) along the mean SMA altitude of the element
+    sets ``sets`` (columns ``epoch_mjd``, ``sma_alt_km``; linear between them), observed drivers.
+    The response form's ``kappa`` is then the no-intercept least squares of ``y`` on the
+    window-minus-year difference of this mean (:func:`fit_kappa`)."""
+    n = max(2, int(np.ceil((t1_mjd - t0_mjd) / _STEP_DAYS)) + 1)
+    t = np.linspace(t0_mjd, t1_mjd, n)
+    h = np.interp(t, sets["epoch_mjd"].to_numpy(), sets["sma_alt_km"].to_numpy())
+    return float(response_term(space_weather.msis_inputs(t).f107a, h).mean())
+
+
+def fit_kappa(dterm, log_ratio) -> float:
+    """Least-squares ``kappa`` (no intercept) of ``y = ln(C_B window / C_B year)`` on the
+    window-minus-year mean response term (:func:`mean_response_term`); objects with a non-finite
+    value are left out, at least 5 are needed."""
+    x, y = np.asarray(dterm, float), np.asarray(log_ratio, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 5:
+        raise ValueError(f"kappa fit needs at least 5 objects, got {int(ok.sum())}")
+    return float(x[ok] @ y[ok] / (x[ok] @ x[ok]))
 
 
 def fit_coefficients(dphi: np.ndarray, log_ratio: np.ndarray, terms=(0, 1, 2, 3, 4)) -> np.ndarray:

@@ -63,10 +63,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from leonid_core.constants import R_EARTH_KM
+from leonid_core.drag.response_correction import ResponseDensityCorrection
+
 CB_METHOD_SEED = "seed"
 CB_METHOD_SOLAR = "solar-corrected"
 CB_METHODS = (CB_METHOD_SEED, CB_METHOD_SOLAR)
 DEFAULT_CB_METHOD = CB_METHOD_SOLAR
+#: the two forms of the solar-activity correction: this module's power law in F81, and the
+#: fraction of NRLMSISE-00's own F81 response at the altitude (leonid_core.drag.response_correction)
+FORM_POWER_LAW = "power-law"
+FORM_RESPONSE = "response"
+SOLAR_FORMS = (FORM_POWER_LAW, FORM_RESPONSE)
+#: the form ``--cb-method solar-corrected`` uses (chosen out of sample: bench/accuracy/README.md)
+DEFAULT_SOLAR_FORM = FORM_POWER_LAW
 
 #: reference 81-day mean F10.7 [sfu]: the corrected C_B equals the NRLMSISE-00 one here
 F_REF_SFU = 150.0
@@ -167,27 +177,41 @@ def design_terms(t_mjd, f107a_sfu, limits: SolarDensityCorrection | None = None)
                      np.cos(ph), np.sin(ph), np.cos(2 * ph), np.sin(2 * ph)), axis=-1)
 
 
-def correction_for(method: str, coefficients=None) -> SolarDensityCorrection | None:
-    """The correction a C_B method uses: None for ``seed``; ``coefficients`` (beta, a1, b1,
-    a2, b2) override the fitted defaults (out-of-sample studies fit them on training objects)."""
+def correction_for(method: str, coefficients=None, form: str | None = None):
+    """The density correction a C_B method uses: None for ``seed``; for ``solar-corrected`` the
+    correction of ``form`` (default :data:`DEFAULT_SOLAR_FORM`) with its fitted defaults.
+    ``coefficients`` override them (out-of-sample studies fit them on training objects): a
+    correction object (used as it is), ``(beta, a1, b1, a2, b2)`` for the power law, ``kappa``
+    for the response form."""
     if method == CB_METHOD_SEED:
         return None
-    if method == CB_METHOD_SOLAR:
+    if method != CB_METHOD_SOLAR:
+        raise ValueError(f"unknown C_B method {method!r}; expected one of {', '.join(CB_METHODS)}")
+    if isinstance(coefficients, (SolarDensityCorrection, ResponseDensityCorrection)):
+        return coefficients
+    form = DEFAULT_SOLAR_FORM if form is None else form
+    if form == FORM_POWER_LAW:
         return SolarDensityCorrection() if coefficients is None else SolarDensityCorrection.from_coefficients(coefficients)
-    raise ValueError(f"unknown C_B method {method!r}; expected one of {', '.join(CB_METHODS)}")
+    if form == FORM_RESPONSE:
+        return ResponseDensityCorrection() if coefficients is None else ResponseDensityCorrection(float(coefficients))
+    raise ValueError(f"unknown solar-correction form {form!r}; expected one of {', '.join(SOLAR_FORMS)}")
 
 
-def corrected_pairs(inst, correction: SolarDensityCorrection, space_weather):
-    """InstantaneousCb with every computed pair re-expressed against the corrected density:
-    density and drag-torque means times the pair's mean factor, the pair C_B values divided
-    by it (``dh`` is the observation and stays). The result feeds
-    :func:`leonid_core.drag.filtering.estimate_cb` unchanged. Adds ``density_factor``."""
+def corrected_pairs(inst, correction, space_weather):
+    """InstantaneousCb with every computed pair re-expressed against the corrected density
+    (``correction``: :class:`SolarDensityCorrection` or
+    :class:`~leonid_core.drag.response_correction.ResponseDensityCorrection`, which also gets
+    the pair's two mean SMA altitudes): density and drag-torque means times the pair's mean
+    factor, the pair C_B values divided by it (``dh`` is the observation and stays). The result
+    feeds :func:`leonid_core.drag.filtering.estimate_cb` unchanged. Adds ``density_factor``."""
     pairs = inst.pairs.copy()
     ok = (pairs["reject_reason"] == "").to_numpy() & np.isfinite(pairs["torque_mean_kg_s2"].to_numpy())
     fac = np.full(len(pairs), np.nan)
     if ok.any():
-        fac[ok] = correction.pair_factor(pairs["t1_mjd"].to_numpy()[ok], pairs["t2_mjd"].to_numpy()[ok],
-                                         space_weather)
+        args = (pairs["t1_mjd"].to_numpy()[ok], pairs["t2_mjd"].to_numpy()[ok], space_weather)
+        if getattr(correction, "uses_altitude", False):
+            args += (pairs["a1_km"].to_numpy()[ok] - R_EARTH_KM, pairs["a2_km"].to_numpy()[ok] - R_EARTH_KM)
+        fac[ok] = correction.pair_factor(*args)
     pairs["density_factor"] = fac
     f = np.where(ok, fac, 1.0)
     for col in ("rho_mean_kg_m3", "torque_mean_kg_s2"):

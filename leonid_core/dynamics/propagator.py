@@ -129,6 +129,14 @@ class _Rhs:
         self.native = native_nrlmsise00() if density_model is density_kg_m3 else None
         self.n_density_calls = 0
 
+    def _factor(self, t_mjd, drivers, y):
+        """The ``density_factor`` hook at ``t_mjd``; a hook with ``uses_altitude = True`` also gets
+        the mean SMA altitude ``a - R_E`` [km] of the state ``y`` (for the compiled stages 2-4 the
+        step's start state: within a step the SMA falls by <= 2 km)."""
+        if getattr(self.density_factor, "uses_altitude", False):
+            return self.density_factor(t_mjd, drivers, np.asarray(y)[0] - R_EARTH_KM)
+        return self.density_factor(t_mjd, drivers)
+
     def __call__(self, t_mjd, y, cb_scaled, case):
         """t_mjd (m,), y (6, m) state, cb_scaled (m,) [m^2/kg]
         -> (dy/dt [per s], orbit-mean density [kg/m^3])."""
@@ -140,7 +148,7 @@ class _Rhs:
         self.n_density_calls += 1
         fac = None
         if self.density_factor is not None:  # drag is linear in rho * C_B: scale C_B by the factor
-            fac = np.broadcast_to(np.asarray(self.density_factor(t_mjd, drivers), float), (m,))
+            fac = np.broadcast_to(np.asarray(self._factor(t_mjd, drivers, y), float), (m,))
             cb_scaled = np.ascontiguousarray(cb_scaled * fac)
         if self.native is not None:
             ensure_native_switches()
@@ -186,8 +194,8 @@ class _Rhs:
             # gives the stages' RK4-weighted factor mean of the exact per-stage factors (k1 has
             # f(t)), i.e. no first-order bias; the factor follows the 81-day mean F10.7 and the
             # season, smooth within a (<= 1 day) step (tested against the exact per-stage path)
-            fac = [np.broadcast_to(np.asarray(self.density_factor(
-                t_mjd + frac * dt_days, type(drivers)(f107=f107[j], f107a=f107a[j], ap=ap[j])), float), (m,))
+            fac = [np.broadcast_to(np.asarray(self._factor(
+                t_mjd + frac * dt_days, type(drivers)(f107=f107[j], f107a=f107a[j], ap=ap[j]), y), float), (m,))
                 for j, frac in ((0, 0.5), (1, 1.0))]
             cb_scaled = cb_scaled * (0.8 * fac[0] + 0.2 * fac[1])
         y_new, bad = rk4_rest_nrlmsise00(self.native, t_mjd, np.ascontiguousarray(y, dtype=float),
@@ -321,7 +329,10 @@ def propagate(
     density_factor : callable, optional
         ``(t_mjd, MsisInputs) -> multiplier`` of the density, per case, from the stage's time
         and drivers (a density-model correction that depends on the atmosphere's state, e.g.
-        :class:`leonid_core.drag.solar_correction.SolarDensityCorrection`); None = 1.
+        :class:`leonid_core.drag.solar_correction.SolarDensityCorrection`); None = 1. A hook
+        with the attribute ``uses_altitude = True`` is called ``(t_mjd, MsisInputs, alt_km)``
+        with the state's mean SMA altitude ``a - R_E`` [km] (e.g.
+        :class:`leonid_core.drag.response_correction.ResponseDensityCorrection`).
     """
     sizes = [np.size(v) for v in (elements.a_km, elements.e, elements.inc_rad, elements.raan_rad,
                                   elements.argp_rad, cb_m2_per_kg, scale)]
