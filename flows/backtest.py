@@ -25,7 +25,7 @@ from leonid_core.backtest import run_report as rr
 from leonid_core.backtest import scenarios as S
 from leonid_core.backtest.cb_source import CB_SOURCES
 from leonid_core.backtest.scenarios import RefreshStage, ScenarioChoice
-from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
+from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD, correction_for
 from leonid_core.errors import UsageError
 from leonid_core.spaceweather.forecast_methods import METHOD_CHOICES, resolve_method
 from leonid_core.store.steps import RunCounter
@@ -168,7 +168,7 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
             entries.append({"dispersion": float(d), "score_key": sk})
         study_runs.append({"lookback_days": float(lb), "entries": entries})
 
-    outputs = rep.write_backtest_outputs(store, out, runs, figures=figures, cb_keys=cb_keys)
+    outputs = rep.write_backtest_outputs(store, out, runs, figures=figures, cb_keys=cb_keys, cb_method=cb_method)
     per = outputs["per_scenario"]
     if figures and per:
         rep.write_example_figure(store, per, cb_keys, sw_params, Path(out), lookback_days, catalog,
@@ -178,7 +178,7 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
     if compare_cb_sources:
         comparison = write_cb_comparisons(store, out, names, per, n_boot=n_boot, figures=figures)
         table2 = comparison_table2(table2, comparison, per)
-        rep.write_table2(out, table2)
+        rep.write_table2(out, table2, cb_method)
     study = rep.write_lookback_study(store, out, study_runs, figures=figures)
     summary = rr.run_summary(
         parameters=parameters, counts=counter.summary(), per_scenario=per, objects=outputs["objects"],
@@ -187,6 +187,7 @@ def backtest(executor, histories: str = "", out: str = "", scenarios=("all",), d
         extra={"cb_source": parameters["cb_source"], "discos": discos_summary, "space_weather_rows": sw_rows,
                "solar_forecast": parameters["solar_forecast"], "cb_method": cb_method,
                "driver_fluctuations": driver_fluctuations,
+               "cb_correction": getattr(correction_for(cb_method), "label", None),
                "cb_comparison": [{k: v for k, v in c.items() if k != "table2"} for c in comparison],
                "test_set": test_set},
         paths={"histories": hist_dir, "artefacts": str(store.url), "out": out})
@@ -240,7 +241,9 @@ def _publish(counter: RunCounter, summary: dict, per: dict, out: Path) -> None:
     compare_cb_sources="Run both C_B sources over the same set-ups and write the comparison report "
                        "(cb_comparison.json/.parquet, SCENARIO_cb_comparison.png, Table 2 rows).",
     cb_method="solar-corrected (C_B estimated and propagated against NRLMSISE-00 times the solar-activity "
-              "density correction; the default) or seed (the whitepaper's method).",
+              "density correction, a power law in F81; the default), response-corrected (the response-fraction "
+              "form of the correction: a fraction of NRLMSISE-00's own F81 response at the altitude) or seed "
+              "(the whitepaper's method).",
     refresh="Stages to recompute even where cached artefacts exist: ingest, cb, propagate, score (their tasks "
             "run with Prefect's refresh_cache); forecast, the forecast's stage, is accepted like every stage "
             "name and logged as having nothing to recompute in a backtest.")
@@ -253,7 +256,7 @@ def backtest_flow(histories: str = "", out: str = "", scenarios: list[ScenarioCh
                   lookback_study: list[float] = [], refresh: list[RefreshStage] = [],  # noqa: B006
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
                   compare_cb_sources: bool = False, solar_forecast: SolarForecast = "default",
-                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_CB_METHOD,
+                  cb_method: Literal["solar-corrected", "response-corrected", "seed"] = DEFAULT_CB_METHOD,
                   driver_fluctuations: Literal["none", "bootstrap"] = "none") -> dict:
     """Backtest lifetime predictions against decayed objects (the whitepaper's validation)."""
     return backtest(PrefectExecutor(), histories, out, scenarios, dispersions, cases, predictive_cases,

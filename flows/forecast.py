@@ -178,7 +178,7 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
                   cb_source: Literal["tle", "discos"] = "tle", discos: str = "",
                   refresh: list[RefreshStage] = [],  # noqa: B006
                   solar_forecast: SolarForecast = "default",
-                  cb_method: Literal["solar-corrected", "seed"] = DEFAULT_FORECAST_CB_METHOD,
+                  cb_method: Literal["solar-corrected", "response-corrected", "seed"] = DEFAULT_FORECAST_CB_METHOD,
                   driver_fluctuations: Literal["none", "bootstrap"] = "none") -> dict:
     """Deorbit-date distributions of objects flying at a date: latest element sets -> C_B ->
     observed space weather, then the MSFC forecast published by the date -> Monte Carlo.
@@ -208,8 +208,9 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
             published), anchored (MSFC anchored to the observed level), analog (anchored averaged
             with a phase-analog regression on the observed record), default (= anchored).
         cb_method: seed (NRLMSISE-00 alone; the forecast's default: its p05..p95 band is calibrated,
-            see DEFAULT_FORECAST_CB_METHOD) or solar-corrected (NRLMSISE-00 times the solar-activity
-            density correction, the backtest's default).
+            see DEFAULT_FORECAST_CB_METHOD), solar-corrected (NRLMSISE-00 times the solar-activity
+            density correction, a power law in F81: the backtest's default) or response-corrected (the
+            response-fraction form of that correction).
         driver_fluctuations: none (every case sees the forecast's smooth F10.7/Ap level) or bootstrap
             (each dispersed case's drivers carry day-to-day and storm fluctuations block-bootstrapped
             from the observed record before the date).

@@ -22,13 +22,13 @@ from leonid_core.store.artefact_store import ArtefactStore
 
 
 def write_backtest_outputs(store: ArtefactStore, out_dir: str | Path, runs: dict, *, figures: bool = True,
-                           cb_keys: dict[int, str] | None = None) -> dict:
+                           cb_keys: dict[int, str] | None = None, cb_method: str | None = None) -> dict:
     """``runs``: {name: {"scenario", "cb_source", "choice": auto|given|sweep, "entries":
     [{"dispersion", "score_key", "propagate_keys": {id: key}, "cases"}...]}} (the name is the
     scenario, or ``<scenario>_<source>`` for the catalog runs of a C_B-source comparison).
 
     Writes OUTDIR/predictions.parquet (every scenario and dispersion; the columns say which),
-    scores.parquet, objects.parquet, table2.md and the figures; returns the per-scenario
+    scores.parquet, objects.parquet, table2.md (naming ``cb_method``) and the figures; returns the per-scenario
     results (chosen d, how, the sweep). summary.json is written by the caller.
     """
     out = Path(out_dir)
@@ -59,7 +59,7 @@ def write_backtest_outputs(store: ArtefactStore, out_dir: str | Path, runs: dict
         atomic_write_parquet(out / "predictions.parquet", pd.concat(preds, ignore_index=True))
     if scores:
         atomic_write_parquet(out / "scores.parquet", pd.concat(scores, ignore_index=True))
-    write_table2(out, table2_rows(per_scenario))
+    write_table2(out, table2_rows(per_scenario), cb_method)
     objects = {}
     if cb_keys:
         ob = objects_table(store, cb_keys)
@@ -92,9 +92,9 @@ def objects_table(store: ArtefactStore, cb_keys: dict[int, str]) -> pd.DataFrame
     return df
 
 
-def write_table2(out_dir: str | Path, rows: list[dict]) -> None:
-    """OUTDIR/table2.md from Table 2 rows."""
-    atomic_write_text(Path(out_dir) / "table2.md", table2_markdown(rows) + "\n")
+def write_table2(out_dir: str | Path, rows: list[dict], cb_method: str | None = None) -> None:
+    """OUTDIR/table2.md from Table 2 rows (``cb_method``: the run's, named under the table)."""
+    atomic_write_text(Path(out_dir) / "table2.md", table2_markdown(rows, cb_method) + "\n")
 
 
 def _figures(store, out: Path, name: str, res: dict, sweep: list[dict], cb_source: str = "tle") -> None:
@@ -216,7 +216,8 @@ def report_markdown(out: Path, summary: dict, report_key: str) -> str:
     import base64
 
     parts = [rr.report_header(summary, report_key), "", "## Table 2", "",
-             rr.table2_markdown(summary["table2"]) if summary["table2"] else "No object could be scored.", ""]
+             rr.table2_markdown(summary["table2"], summary.get("cb_method")) if summary["table2"]
+             else "No object could be scored.", ""]
     for png in sorted(Path(out).glob("*.png")):
         data = base64.b64encode(png.read_bytes()).decode()
         title = rr.figure_heading(png.stem)

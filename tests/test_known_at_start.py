@@ -10,6 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from leonid_core.drag.solar_correction import CB_METHODS
+
 
 @pytest.fixture(scope="module")
 def real_object():
@@ -78,19 +80,7 @@ def test_recompute_pairs_with_the_same_drivers_is_the_identity(real_object):
     pd.testing.assert_frame_equal(again.pairs, inst.pairs)
 
 
-#: (C_B method, form of the solar correction): the seed and both forms of solar-corrected
-METHOD_FORMS = (("seed", None), ("solar-corrected", "power-law"), ("solar-corrected", "response"))
-
-
-def use_form(monkeypatch, form):
-    """Make ``solar-corrected`` mean ``form`` (the power law or the response fraction)."""
-    from leonid_core.drag import solar_correction
-
-    if form is not None:
-        monkeypatch.setattr(solar_correction, "DEFAULT_SOLAR_FORM", form)
-
-
-def test_predictive_cb_and_predictions_ignore_space_weather_after_the_start(real_object, monkeypatch):
+def test_predictive_cb_and_predictions_ignore_space_weather_after_the_start(real_object):
     """All space weather from the start day on replaced by garbage -- in the set-up AND in the
     predictive run -- gives the identical predictive C_B and predictions, for the seed method and
     both forms of the solar correction (the power law in F81 and the fraction of NRLMSISE-00's
@@ -107,8 +97,8 @@ def test_predictive_cb_and_predictions_ignore_space_weather_after_the_start(real
     bad = spoiled(hist, setup.start_mjd)
     setup_bad = prepare_object(42775, table, None, HistoricalSpaceWeather(bad))
     arch = default_archive()
-    for method, form in METHOD_FORMS:
-        use_form(monkeypatch, form)
+    assert set(CB_METHODS) == {"seed", "solar-corrected", "response-corrected"}
+    for method in CB_METHODS:
         for fc, fl in (("msfc", "none"), ("default", "none"), ("default", "bootstrap")):
             a = predict_object(setup, "predictive", 0.2, 4, hist, archive=arch, cb_method=method, solar_forecast=fc,
                                fluctuations=fl)
@@ -141,7 +131,7 @@ def test_predictive_cb_requires_the_known_drivers(real_object):
         cb_for_scenario(real_object[2], "predictive")
 
 
-def test_forecast_cb_ignores_space_weather_after_its_start(real_object, monkeypatch):
+def test_forecast_cb_ignores_space_weather_after_its_start(real_object):
     """leonid forecast at a date inside the record: the C_B and the deorbit dates do not change
     when everything observed from the last element set's day on is garbage."""
     from leonid_core.io.msfc_files import default_archive
@@ -152,8 +142,7 @@ def test_forecast_cb_ignores_space_weather_after_its_start(real_object, monkeypa
     start = float(table.loc[table["epoch_mjd"] <= at, "epoch_mjd"].iloc[-1])
     bad = spoiled(hist, start, seed=5)
     arch = default_archive()
-    for method, form in METHOD_FORMS:
-        use_form(monkeypatch, form)
+    for method in CB_METHODS:
         a = forecast_object(42775, table, at, hist, archive=arch, n_dispersed=3, cb_method=method)
         b = forecast_object(42775, table, at, bad, archive=arch, n_dispersed=3, cb_method=method)
         assert a.cb_m2_per_kg == b.cb_m2_per_kg

@@ -17,8 +17,7 @@ from leonid_core.drag.response_correction import (
     response_term,
 )
 from leonid_core.drag.solar_correction import (
-    FORM_POWER_LAW,
-    FORM_RESPONSE,
+    CB_METHODS,
     SolarDensityCorrection,
     corrected_pairs,
     correction_for,
@@ -141,12 +140,19 @@ def test_pair_factors_follow_each_pairs_altitude_and_flux():
     assert R_EARTH_KM + 420.0 > 0  # altitudes are a - R_E
 
 
-def test_correction_for_the_two_forms():
+def test_correction_for_the_three_methods():
+    """``--cb-method``: seed = no correction, solar-corrected = the F81 power law exactly as before,
+    response-corrected = the response fraction; a correction object must match its method."""
+    assert CB_METHODS == ("seed", "solar-corrected", "response-corrected")
     assert correction_for("seed") is None
-    assert isinstance(correction_for("solar-corrected", form=FORM_POWER_LAW), SolarDensityCorrection)
-    assert isinstance(correction_for("solar-corrected", form=FORM_RESPONSE), ResponseDensityCorrection)
-    assert correction_for("solar-corrected", 0.3, form=FORM_RESPONSE).kappa == 0.3
+    assert correction_for("solar-corrected") == SolarDensityCorrection()
+    assert correction_for("solar-corrected").beta == 0.88
+    assert correction_for("response-corrected") == ResponseDensityCorrection()
+    assert correction_for("response-corrected").kappa == 0.47
+    assert correction_for("response-corrected", 0.3).kappa == 0.3
     own = ResponseDensityCorrection(0.2)
-    assert correction_for("solar-corrected", own) is own
-    with pytest.raises(ValueError, match="form"):
-        correction_for("solar-corrected", form="magic")
+    assert correction_for("response-corrected", own) is own
+    with pytest.raises(ValueError, match="takes a SolarDensityCorrection"):
+        correction_for("solar-corrected", own)
+    with pytest.raises(ValueError, match="unknown C_B method 'magic'"):
+        correction_for("magic")

@@ -10,6 +10,7 @@ import pytest
 
 from leonid_core.constants import MU_EARTH_KM3_S2, R_EARTH_KM
 from leonid_core.drag.solar_correction import (
+    CB_METHODS,
     CB_METHOD_SEED,
     SolarDensityCorrection,
     corrected_pairs,
@@ -174,7 +175,7 @@ def sample_setup():
     return setup, table, hist
 
 
-def test_no_information_after_the_start_is_used(sample_setup, monkeypatch):
+def test_no_information_after_the_start_is_used(sample_setup):
     """Every element set after the start replaced by garbage (SMA and plane perturbed): the
     historical and predictive predictions of both C_B methods are identical. The space weather
     after the start is mutated too for the predictive scenario (here beyond the 40 days the
@@ -197,10 +198,7 @@ def test_no_information_after_the_start_is_used(sample_setup, monkeypatch):
     sw = HistoricalSpaceWeather(hist)
     mutated = dataclasses.replace(setup, inst_to_truth=instantaneous_cb(table["line1"].tolist(), l2, sw))
     hist_m = dataclasses.replace(hist, f107_obs=np.where(hist.mjd > setup.start_mjd + 41, 300.0, hist.f107_obs))
-    from test_known_at_start import METHOD_FORMS, use_form
-
-    for method, form in METHOD_FORMS:  # seed, and solar-corrected in both forms
-        use_form(monkeypatch, form)
+    for method in CB_METHODS:  # seed, and the solar correction in both forms
         for scenario, h2 in (("historical", hist), ("predictive", hist_m)):
             arch = default_archive() if scenario == "predictive" else None
             a = predict_object(setup, scenario, 0.2, 4, hist, cb_method=method, archive=arch).predictions

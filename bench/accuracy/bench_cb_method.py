@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     response_table()
     print(f"response table (once per process): {time.perf_counter() - t0:.2f} s")
     variants = {"seed": ("seed", None), "power-law": ("solar-corrected", SolarDensityCorrection()),
-                "response": ("solar-corrected", ResponseDensityCorrection())}
+                "response": ("response-corrected", ResponseDensityCorrection())}
     for nid in ids[:1]:  # compile / warm caches outside the timing
         for m, c in variants.values():
             predict_object(setups[nid], args.scenario, args.dispersion, 2, hist, cb_method=m, coefficients=c)

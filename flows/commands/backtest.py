@@ -10,7 +10,7 @@ def register(sub) -> None:
     from leonid_core.spaceweather.forecast_methods import DEFAULT_SOLAR_FORECAST, METHOD_CHOICES
     from flows.runtime import add_runtime_arguments
     from leonid_core.backtest import scenarios as S
-    from leonid_core.drag.solar_correction import CB_METHODS, DEFAULT_CB_METHOD
+    from leonid_core.drag.solar_correction import CB_METHOD_HELP, CB_METHODS, DEFAULT_CB_METHOD
 
     auto = "; ".join(f"{m}: " + " / ".join(f"{s} {100 * d:g} %%" for s, d in t.items())
                      for m, t in S.AUTO_DISPERSION.items())
@@ -43,9 +43,9 @@ def register(sub) -> None:
                    help="comma list of C_B lookback windows, e.g. 7,30,365: the historical scenario with "
                         "each over the dispersion sweep (whitepaper Figure 11); needs a --dispersion list")
     p.add_argument("--cb-method", default=DEFAULT_CB_METHOD, choices=CB_METHODS,
-                   help="C_B estimation and propagation: 'solar-corrected' (default: NRLMSISE-00 with the "
-                        "solar-activity density correction of leonid_core.drag.solar_correction, in both) or "
-                        "'seed' (the whitepaper's method, NRLMSISE-00 alone)")
+                   help="C_B estimation and propagation density, the same in both: "
+                        + "; ".join(f"'{m}' = {CB_METHOD_HELP[m]}" for m in CB_METHODS)
+                        + f" (default {DEFAULT_CB_METHOD})")
     p.add_argument("--cb-source", choices=("tle", "discos"), default="tle",
                    help="where C_B comes from: tle = estimated from the element sets (default); discos = "
                         "2.2 xSectAvg / mass from the DISCOS table of --discos (objects without mass/area "

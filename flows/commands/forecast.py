@@ -42,7 +42,8 @@ def register(sub) -> None:
                    help="DISCOS object table (Parquet/CSV: satno, mass [kg], xSectAvg [m^2])")
     p.add_argument("--cb-method", default=DEFAULT_FORECAST_CB_METHOD, choices=CB_METHODS,
                    help=f"C_B estimation and propagation density (default {DEFAULT_FORECAST_CB_METHOD} = NRLMSISE-00 "
-                   "alone, whose p05..p95 band measured calibrated; solar-corrected = the backtest's default)")
+                   "alone, whose p05..p95 band measured calibrated; solar-corrected = the backtest's default, "
+                   "the F81 power law; response-corrected = the response-fraction form)")
     p.add_argument("--tle-warn-days", type=A.nonnegative_float, default=3.0,
                    help="warn when the latest element set is older than this at the date [days] (default 3)")
     p.add_argument("--space-weather-warn-days", type=A.nonnegative_float, default=7.0,

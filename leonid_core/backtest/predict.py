@@ -13,8 +13,10 @@ Scenarios (the whitepaper's three validation steps)
 
 C_B methods (``cb_method``): ``solar-corrected`` (default) estimates C_B and propagates
 against NRLMSISE-00 times the solar-activity density correction of
-:mod:`leonid_core.drag.solar_correction`, driven by the scenario's own space weather
-(observed, or the forecast); ``seed`` is the whitepaper's method (NRLMSISE-00 alone).
+:mod:`leonid_core.drag.solar_correction` (a power law in F81), driven by the scenario's own space
+weather (observed, or the forecast); ``response-corrected`` the same with the response-fraction
+form of :mod:`leonid_core.drag.response_correction` (which also follows the state's altitude);
+``seed`` is the whitepaper's method (NRLMSISE-00 alone).
 
 Object preparation (scenario-independent): :mod:`leonid_core.backtest.setup`.
 """
@@ -198,7 +200,8 @@ def predict_object(
 
     ``cb``: a C_B from elsewhere (e.g. a catalog, :func:`leonid_core.backtest.cb_source.catalog_cb_estimate`)
     used instead of the scenario's estimate from the element sets.
-    ``cb_method``: ``solar-corrected`` (default) or ``seed``; ``coefficients`` override the
+    ``cb_method``: ``solar-corrected`` (default), ``response-corrected`` or ``seed``
+    (:data:`leonid_core.drag.solar_correction.CB_METHODS`); ``coefficients`` override the
     correction's fitted defaults (out-of-sample studies fit them on training objects). The
     correction also applies in propagation when ``cb`` is given.
     """

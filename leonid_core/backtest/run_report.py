@@ -50,11 +50,12 @@ def _pct(d: float) -> str:
     return f"{100 * d:.0f} %" if abs(100 * d - round(100 * d)) < 1e-9 else f"{100 * d:.1f} %"
 
 
-def table2_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+def table2_markdown(rows: Sequence[Mapping[str, Any]], cb_method: str | None = None) -> str:
     """Table 2 in markdown. The d column says how d was chosen: ``CvM-optimal`` only when a
     sweep chose it, ``auto`` (the calibrated per-scenario value) or ``given``; rows with a
     ``label`` (e.g. the catalog-C_B rows) show it after the scenario. A comparison row
-    without ``dispersion_choice`` is taken at its run's CvM-optimal d."""
+    without ``dispersion_choice`` is taken at its run's CvM-optimal d. ``cb_method`` (the run's
+    ``--cb-method``) is named under the table with what it means."""
     lines = ["| Scenario | d | d chosen by | CvM | objects | median CRPS | 90th pct CRPS | median error |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -65,6 +66,11 @@ def table2_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
                      f"{r['p90_crps_days']:.1f} d | {r['median_error_days']:+.1f} d |")
     if any(r.get("dispersion_choice") == "auto" for r in rows):
         lines += ["", f"auto d: {AUTO_DISPERSION_SOURCE}."]
+    if cb_method:
+        from leonid_core.drag.solar_correction import CB_METHOD_HELP
+
+        what = CB_METHOD_HELP.get(cb_method)
+        lines += ["", f"C_B method (TLE C_B): `{cb_method}`" + (f" = {what}." if what else ".")]
     return "\n".join(lines)
 
 

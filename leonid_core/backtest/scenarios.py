@@ -41,6 +41,8 @@ SCENARIO_TITLES = {"perfect": "Perfect knowledge", "historical": "Historical con
 AUTO_DISPERSION: dict[str, dict[str, float]] = {
     "solar-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.40},
     "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.40},
+    #: PROVISIONAL until its own sweeps (bench/accuracy/response_table2.py): the power law's d
+    "response-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.40},
 }
 #: where AUTO_DISPERSION comes from (shown in reports next to an auto d)
 AUTO_DISPERSION_SOURCE = "CvM-calibrated on the shared decayed objects (leonid_core.backtest.scenarios)"

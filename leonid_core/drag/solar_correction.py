@@ -68,15 +68,18 @@ from leonid_core.drag.response_correction import ResponseDensityCorrection
 
 CB_METHOD_SEED = "seed"
 CB_METHOD_SOLAR = "solar-corrected"
-CB_METHODS = (CB_METHOD_SEED, CB_METHOD_SOLAR)
+#: the response-fraction form of the solar-activity correction (leonid_core.drag.response_correction):
+#: selectable, not the default (measured through Table 2 in bench/accuracy/README.md)
+CB_METHOD_RESPONSE = "response-corrected"
+CB_METHODS = (CB_METHOD_SEED, CB_METHOD_SOLAR, CB_METHOD_RESPONSE)
 DEFAULT_CB_METHOD = CB_METHOD_SOLAR
-#: the two forms of the solar-activity correction: this module's power law in F81, and the
-#: fraction of NRLMSISE-00's own F81 response at the altitude (leonid_core.drag.response_correction)
-FORM_POWER_LAW = "power-law"
-FORM_RESPONSE = "response"
-SOLAR_FORMS = (FORM_POWER_LAW, FORM_RESPONSE)
-#: the form ``--cb-method solar-corrected`` uses (chosen out of sample: bench/accuracy/README.md)
-DEFAULT_SOLAR_FORM = FORM_POWER_LAW
+#: one line per C_B method (CLI help, flow parameter docs)
+CB_METHOD_HELP = {
+    CB_METHOD_SEED: "the whitepaper's method, NRLMSISE-00 alone",
+    CB_METHOD_SOLAR: "NRLMSISE-00 x (F81 / 150 sfu)^-0.88, the F81 power law of leonid_core.drag.solar_correction",
+    CB_METHOD_RESPONSE: ("NRLMSISE-00 x exp(-0.47 S(h, F81)), the fraction 0.53 of NRLMSISE-00's own F81 response "
+                         "at the mean SMA altitude (leonid_core.drag.response_correction)"),
+}
 
 #: reference 81-day mean F10.7 [sfu]: the corrected C_B equals the NRLMSISE-00 one here
 F_REF_SFU = 150.0
@@ -177,24 +180,28 @@ def design_terms(t_mjd, f107a_sfu, limits: SolarDensityCorrection | None = None)
                      np.cos(ph), np.sin(ph), np.cos(2 * ph), np.sin(2 * ph)), axis=-1)
 
 
-def correction_for(method: str, coefficients=None, form: str | None = None):
-    """The density correction a C_B method uses: None for ``seed``; for ``solar-corrected`` the
-    correction of ``form`` (default :data:`DEFAULT_SOLAR_FORM`) with its fitted defaults.
-    ``coefficients`` override them (out-of-sample studies fit them on training objects): a
-    correction object (used as it is), ``(beta, a1, b1, a2, b2)`` for the power law, ``kappa``
-    for the response form."""
+def correction_for(method: str, coefficients=None):
+    """The density correction a C_B method uses: None for ``seed``, the F81 power law
+    (:class:`SolarDensityCorrection`) for ``solar-corrected``, the response fraction
+    (:class:`~leonid_core.drag.response_correction.ResponseDensityCorrection`) for
+    ``response-corrected``, each with its fitted defaults. ``coefficients`` override them
+    (out-of-sample studies fit them on training objects): ``(beta, a1, b1, a2, b2)`` for the power
+    law, ``kappa`` for the response form, or a correction object of the method's class (used as it is)."""
     if method == CB_METHOD_SEED:
         return None
-    if method != CB_METHOD_SOLAR:
+    kinds = {CB_METHOD_SOLAR: SolarDensityCorrection, CB_METHOD_RESPONSE: ResponseDensityCorrection}
+    if method not in kinds:
         raise ValueError(f"unknown C_B method {method!r}; expected one of {', '.join(CB_METHODS)}")
+    kind = kinds[method]
     if isinstance(coefficients, (SolarDensityCorrection, ResponseDensityCorrection)):
+        if not isinstance(coefficients, kind):
+            raise ValueError(f"C_B method {method!r} takes a {kind.__name__}, got a {type(coefficients).__name__}")
         return coefficients
-    form = DEFAULT_SOLAR_FORM if form is None else form
-    if form == FORM_POWER_LAW:
-        return SolarDensityCorrection() if coefficients is None else SolarDensityCorrection.from_coefficients(coefficients)
-    if form == FORM_RESPONSE:
-        return ResponseDensityCorrection() if coefficients is None else ResponseDensityCorrection(float(coefficients))
-    raise ValueError(f"unknown solar-correction form {form!r}; expected one of {', '.join(SOLAR_FORMS)}")
+    if coefficients is None:
+        return kind()
+    if kind is SolarDensityCorrection:
+        return SolarDensityCorrection.from_coefficients(coefficients)
+    return ResponseDensityCorrection(float(coefficients))
 
 
 def corrected_pairs(inst, correction, space_weather):

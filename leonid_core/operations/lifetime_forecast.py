@@ -191,7 +191,8 @@ def forecast_object(norad_id: int, table: pd.DataFrame, at_mjd: float, history, 
 
     ``catalog_cb_m2_per_kg`` (with ``cb_source``, e.g. ``discos``): propagate with this catalog
     C_B instead of the estimate from the element sets (sigma unknown). ``cb_method``
-    (``solar-corrected``, the default, or ``seed``) as in the backtest: the density correction of
+    (``solar-corrected``, the default, ``response-corrected`` or ``seed``) as in the backtest: the
+    density correction of
     :mod:`leonid_core.drag.solar_correction` in the C_B estimate and the propagation."""
     from leonid_core.io.msfc_files import default_archive
     from leonid_core.spaceweather.fluctuations import check_fluctuations, with_fluctuations
