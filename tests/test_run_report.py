@@ -23,6 +23,11 @@ def test_choice_words_cvm_optimal_only_for_a_sweep():
     assert "| d | d chosen by |" in lines[0] and "CvM-optimal)" not in lines[0]
     assert "| Perfect knowledge | 8 % | auto |" in md and "| Historical conditions | 30 % | CvM-optimal |" in md
     assert "| Fully predictive | 20 % | given |" in md and "auto d:" in md
+    assert "C_B method" not in md
+    named = rr.table2_markdown(rr.table2_rows(per), "response-corrected")
+    assert "C_B method (TLE C_B): `response-corrected` = NRLMSISE-00 x exp(-0.47 S(h, F81))" in named
+    assert "`solar-corrected` = NRLMSISE-00 x (F81 / 150 sfu)^-0.88" in rr.table2_markdown(rr.table2_rows(per),
+                                                                                          "solar-corrected")
     sweep = rr.sweep_table(per)
     assert [r["chosen"] != "" for r in sweep] == [True, False, True, False, True]
     assert sweep[2]["chosen"] == "yes (CvM-optimal)" and sweep[2]["median error [d]"] == -1.2

@@ -64,7 +64,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from leonid_core.constants import R_EARTH_KM
-from leonid_core.drag.response_correction import ResponseDensityCorrection
+from leonid_core.drag.response_correction import DEFAULT_KAPPA, ResponseDensityCorrection
 
 CB_METHOD_SEED = "seed"
 CB_METHOD_SOLAR = "solar-corrected"
@@ -73,14 +73,6 @@ CB_METHOD_SOLAR = "solar-corrected"
 CB_METHOD_RESPONSE = "response-corrected"
 CB_METHODS = (CB_METHOD_SEED, CB_METHOD_SOLAR, CB_METHOD_RESPONSE)
 DEFAULT_CB_METHOD = CB_METHOD_SOLAR
-#: one line per C_B method (CLI help, flow parameter docs)
-CB_METHOD_HELP = {
-    CB_METHOD_SEED: "the whitepaper's method, NRLMSISE-00 alone",
-    CB_METHOD_SOLAR: "NRLMSISE-00 x (F81 / 150 sfu)^-0.88, the F81 power law of leonid_core.drag.solar_correction",
-    CB_METHOD_RESPONSE: ("NRLMSISE-00 x exp(-0.47 S(h, F81)), the fraction 0.53 of NRLMSISE-00's own F81 response "
-                         "at the mean SMA altitude (leonid_core.drag.response_correction)"),
-}
-
 #: reference 81-day mean F10.7 [sfu]: the corrected C_B equals the NRLMSISE-00 one here
 F_REF_SFU = 150.0
 #: F-bar range the correction was fitted on [sfu]; F-bar is clipped to it
@@ -88,6 +80,15 @@ F_BAR_MIN_SFU = 130.0
 F_BAR_MAX_SFU = 225.0
 #: exponent of the density correction (fitted, see module docstring and bench/accuracy/)
 DEFAULT_BETA = 0.88
+#: one line per C_B method (CLI help, table2.md), with the default coefficients
+CB_METHOD_HELP = {
+    CB_METHOD_SEED: "the whitepaper's method, NRLMSISE-00 alone",
+    CB_METHOD_SOLAR: (f"NRLMSISE-00 x (F81 / {F_REF_SFU:g} sfu)^-{DEFAULT_BETA:g}, the F81 power law of "
+                      "leonid_core.drag.solar_correction"),
+    CB_METHOD_RESPONSE: (f"NRLMSISE-00 x exp(-{DEFAULT_KAPPA:g} S(h, F81)), the fraction {1 - DEFAULT_KAPPA:.2g} of "
+                         "NRLMSISE-00's own F81 response at the mean SMA altitude "
+                         "(leonid_core.drag.response_correction)"),
+}
 #: (a1, b1, a2, b2): annual and semiannual log-density terms (off by default, see above)
 DEFAULT_SEASONAL = (0.0, 0.0, 0.0, 0.0)
 _MJD_J2000 = 51544.5
