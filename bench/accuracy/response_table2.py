@@ -21,7 +21,9 @@ both forms.
 with every d of an object in one batched propagation (table2_oos.predictive_sweep: the default
 solar-cycle forecast, the C_B as known at the start). Variants / methods: ``response-kfold``
 (kappa fitted without the object), ``response-time`` (the by-time fold's kappa on its test
-objects), ``power-kfold`` (the power law's 5-fold betas of correction_fit.json), ``seed``.
+objects), ``power-kfold`` (the power law's 5-fold betas of correction_fit.json),
+``power-refit-kfold`` / ``power-refit-time`` (the power law's beta of response_fit.json: the same
+folds and set-ups as kappa), ``seed``.
 Writes ``table2_oos_<tag>_<scenario>_<d>.parquet`` (read by table2_collect.py) and a log line per
 sweep; ``--part i/n`` runs every n-th object only (2 processes on 2 cores), ``merge`` joins them.
 """
@@ -48,7 +50,7 @@ from leonid_core.drag.response_correction import ResponseDensityCorrection  # no
 from leonid_core.drag.solar_correction import SolarDensityCorrection  # noqa: E402
 
 TAGS = {"response-kfold": "response-kfold", "response-time": "response-time", "power-kfold": "solar-kfold",
-        "seed": "seed"}
+        "power-refit-kfold": "power-refit-kfold", "power-refit-time": "power-refit-time", "seed": "seed"}
 
 
 def fit(out: Path) -> dict:
@@ -97,6 +99,12 @@ def corrections(method: str, setups: dict, out: Path, fit_path: Path | None) -> 
         f = json.loads(Path(fit_path or out / "correction_fit.json").read_text())["fits"]["F81"]["kfold_coefficients"]
         return {nid: SolarDensityCorrection.from_coefficients(f[str(nid)]) for nid in setups if str(nid) in f}
     r = json.loads((out / "response_fit.json").read_text())
+    if method == "power-refit-kfold":  # the F81 power law with the same folds / set-ups as kappa
+        b = {int(i): v for i, v in r["F81"]["coef_kfold"].items()}
+        return {nid: SolarDensityCorrection.from_coefficients((b[nid], 0, 0, 0, 0)) for nid in setups if nid in b}
+    if method == "power-refit-time":
+        c = SolarDensityCorrection.from_coefficients((r["F81"]["coef_time"], 0, 0, 0, 0))
+        return {nid: c for nid in setups if nid in set(r["time_test_ids"])}
     if method == "response-kfold":
         k = {int(i): v for i, v in r["S"]["coef_kfold"].items()}
         return {nid: ResponseDensityCorrection(k[nid]) for nid in setups if nid in k}
