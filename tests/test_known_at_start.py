@@ -82,9 +82,9 @@ def test_recompute_pairs_with_the_same_drivers_is_the_identity(real_object):
 
 def test_predictive_cb_and_predictions_ignore_space_weather_after_the_start(real_object):
     """All space weather from the start day on replaced by garbage -- in the set-up AND in the
-    predictive run -- gives the identical predictive C_B and predictions, for the seed method and
-    both forms of the solar correction (the power law in F81 and the fraction of NRLMSISE-00's
-    response at the altitude), and both solar-cycle forecasts, smooth or with driver fluctuations
+    predictive run -- gives the identical predictive C_B and predictions, for every C_B method (the
+    seed, the F81 power law of solar-corrected, the response fraction of response-corrected) and
+    both solar-cycle forecasts, smooth or with driver fluctuations
     bootstrapped from the record before the start (leonid_core.spaceweather.fluctuations). The
     historical scenario (observed space weather by definition) does change: the garbage reaches
     its window through the centred 81-day F10.7."""
