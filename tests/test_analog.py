@@ -202,17 +202,39 @@ def test_batch_scoring_equals_the_per_date_forecast(real):
         assert one.base.name == fcs[k].base.name
         for name in ("f107_p50", "f107_p95", "f107_p5"):
             np.testing.assert_allclose(getattr(one.issue, name), getattr(fcs[k].issue, name), rtol=0, atol=1e-9)
-    # the band: ordered, at least as wide as the anchored band, and the 50 % the stated combination
+    # the band: ordered, MSFC's upper half-width and the members' spread in quadrature times one
+    # scale per lead, and the 50 % the stated combination
+    spread_mattered = False
     for f in fcs[::25]:
-        i = f.issue
+        i, b = f.issue, f.base
         assert np.all(i.f107_p5 <= i.f107_p50) and np.all(i.f107_p50 <= i.f107_p95)
         lead = i.lead_months()
-        assert np.all(i.f107_p95 - i.f107_p50 >= f.anchored.issue.f107_p95 - f.anchored.issue.f107_p50 - 1e-9)
+        s = al.member_spread_sfu(f.anchored.issue.f107_p50, f.analog_sfu, lead)
+        half = np.hypot(b.f107_p95 - b.f107_p50, an.Z95 * s)
+        c = (i.f107_p95 - i.f107_p50) / half
+        for L in np.unique(lead):  # one c per lead
+            np.testing.assert_allclose(c[lead == L], c[lead == L][0], rtol=1e-9)
+        np.testing.assert_array_equal(s[lead >= al.ZERO_WEIGHT_LEADS], 0.0)
+        spread_mattered |= bool(np.any(an.Z95 * s > b.f107_p95 - b.f107_p50))
         w = np.where(np.isfinite(f.analog_sfu), al.analog_weight(lead), 0.0)
         expect = f.anchored.issue.f107_p50 + w * np.nan_to_num(f.analog_sfu - f.anchored.issue.f107_p50)
         np.testing.assert_allclose(i.f107_p50, expect, rtol=0, atol=1e-9)
         np.testing.assert_allclose(i.f107_p50[lead >= al.ZERO_WEIGHT_LEADS],
                                    f.anchored.issue.f107_p50[lead >= al.ZERO_WEIGHT_LEADS], rtol=0, atol=0)
+    assert spread_mattered  # somewhere the members' disagreement is wider than MSFC's band
+
+
+def test_member_spread_is_the_weighted_standard_deviation_of_the_two_members():
+    a = np.array([100.0, 100.0, 100.0, 100.0, 100.0])
+    k = np.array([120.0, 80.0, np.nan, 120.0, 120.0])
+    lead = np.array([12, 12, 12, 30, 40])
+    s = al.member_spread_sfu(a, k, lead)
+    w = al.analog_weight(lead)
+    p50 = a + w * np.nan_to_num(k - a)
+    expect = np.sqrt(w * (k - p50) ** 2 + (1 - w) * (a - p50) ** 2)  # weighted std about the combination
+    np.testing.assert_allclose(s[[0, 1, 3]], expect[[0, 1, 3]], rtol=1e-12)
+    np.testing.assert_allclose(s[:2], 10.0, rtol=1e-12)
+    assert s[2] == 0.0 and s[4] == 0.0  # no analog member; beyond the taper
 
 
 def test_without_an_observed_past_it_is_the_anchored_forecast(real):

@@ -23,22 +23,37 @@ The forecast at date t (sfu; L = row month - issue month):
    is worse than the mean cycle that MSFC's long rows follow), so the taper hands the long rows
    back to MSFC's curve; the taper's two leads are an in-sample choice on the scored issues
    (the 12-month score does not depend on it).
-4. Band: MSFC's split-normal band around p50, rescaled per lead by c(L) = q90(|u|)/1.6449 of the
-   standardised residuals u of this forecast over the past issues whose outcomes were observed
-   by t (:func:`leonid_core.spaceweather.anchored._scale_by_lead`: same windows, the same
+4. Band: the two members disagree by K - A, and how far the truth falls from their combination
+   grows with that disagreement (a two-member ensemble's spread-skill relation), which MSFC's band
+   does not know about: near a solar minimum MSFC's band is a few sfu wide while the analog
+   member may already forecast the next rise. So each side's sigma is the MSFC side sigma
+   (split normal) and the members' weighted spread added in quadrature,
+   sigma'_side = c(L) sqrt(sigma_side^2 + s^2), s = sqrt(w(L) (1 - w(L))) |K - A| (the weighted
+   standard deviation of the two members about p50; 0 where K is undefined or w = 0, so beyond
+   ``ZERO_WEIGHT_LEADS`` it is MSFC's band rescaled, as anchored's). c(L) = q90(|u|)/1.6449 of
+   the standardised residuals u = residual / sqrt(sigma_side^2 + s^2) of this forecast over the
+   past issues whose outcomes were observed by t
+   (:func:`leonid_core.spaceweather.anchored._scale_by_lead`: same windows, the same
    ``CAL_MIN_ROWS`` and interpolation as anchored). Each past issue's analog member is the one
    made at its own anchor month; its anchored member uses the current gain and decay (as the
    anchored band does), so every residual is of an outcome observed before t. With fewer rows
-   than ``CAL_MIN_ROWS`` at a lead, c(L) is interpolated; none at all: c = 1 (MSFC's band).
+   than ``CAL_MIN_ROWS`` at a lead, c(L) is interpolated; none at all: c = 1. The spread has no
+   free parameter (it is the members' own standard deviation); c(L) rescales it causally.
 5. Ap: MSFC's curves unchanged, as anchored.
 
-Scores (``leonid solar-forecast --score DIR --method msfc,anchored,analog``, 2026-12-19, all 325
-issues each at its publication date, CSSI record observed to 2026-03-15): 12-month RMSE 14.4 sfu
-against MSFC's 17.0 (0.848x) and anchored's 16.8, 5-95 % coverage 0.89 (MSFC 0.86); by cycle
-23 / 24 / 25: 15.8 / 12.4 / 15.7 sfu against MSFC's 19.6 / 12.2 / 20.4. The two members' 12-month
-errors correlate +0.61 (each alone 16.8 and 15.6 sfu). The weakness is the band beyond a year:
-coverage 0.83 at 18 and 0.78 at 24 months (anchored 0.87 / 0.88), where the verified past of
-long leads is short in cycle 23 and the analog member over-forecasts cycle 24's weak maximum.
+Scores (``python bench/solar_forecast_scores.py --out DIR``, i.e. ``leonid solar-forecast --score
+DIR --method msfc,anchored,analog``, 2026-12-21, all 325 issues each at its publication date, CSSI
+record observed to 2026-03-15): RMSE at 6 / 12 / 18 / 24 months 12.1 / 14.4 / 17.3 / 21.6 sfu
+against MSFC's 14.4 / 17.0 / 19.7 / 22.9 (12 months: 0.848x; anchored 16.8), 5-95 % coverage
+0.92 / 0.91 / 0.89 / 0.88 (MSFC 0.90 / 0.86 / 0.83 / 0.85); by cycle 23 / 24 / 25 at 12 months:
+15.8 / 12.4 / 15.7 sfu against MSFC's 19.6 / 12.2 / 20.4. The two members' 12-month errors
+correlate +0.61 (each alone 16.8 and 15.6 sfu). Before the spread term (the band MSFC's rescaled,
+floored at anchored's) the coverage was 0.91 / 0.89 / 0.83 / 0.78: the analog member forecasts
+the next rise while MSFC's band near a minimum is a few sfu wide (2005-2006, 2017-2019).
+Weights fitted on the verified past before each date instead of 1/2 (least squares per lead,
+with or without shrinkage to 1/2 and forgetting; inverse-MSE weights) scored no better at any
+lead 6-24 and worse at 12-24 (12 months: 14.5-15.7 sfu against 14.4; ``python
+bench/analog_weights.py``, 2026-12-21), so the weight stays fixed.
 
 Causality: :func:`analog_forecast` cuts the archive and the history at t before anything is
 computed; :func:`analog_archive` computes every issue from the whole record masked by when each
@@ -107,6 +122,14 @@ def _combine(anchored_p50, analog_sfu, lead) -> np.ndarray:
     return anchored_p50 + w * np.where(np.isfinite(analog_sfu), analog_sfu - anchored_p50, 0.0)
 
 
+def member_spread_sfu(anchored_p50, analog_sfu, lead) -> np.ndarray:
+    """s = sqrt(w(L) (1 - w(L))) |K - A| [sfu]: the weighted standard deviation of the two members
+    about their combination (module docstring, 4); 0 where the analog member K is undefined."""
+    have = np.isfinite(analog_sfu)
+    w = np.where(have, analog_weight(lead), 0.0)
+    return np.sqrt(w * (1.0 - w)) * np.abs(np.where(have, analog_sfu - anchored_p50, 0.0))
+
+
 def _calibration(table: an.AnchorTable, fit: an.AnchoredFit, analog_rows: np.ndarray, at_mjd: float):
     """(lead grid, c(L), rows used): the band scale from the verified rows at ``at_mjd`` (module docstring, 4)."""
     rows = an._verified(table, at_mjd)
@@ -118,18 +141,21 @@ def _calibration(table: an.AnchorTable, fit: an.AnchoredFit, analog_rows: np.nda
     anch = table.base[rows] + fit.gain * table.departure_sfu[table.issue[rows]] * an.smoothed_decay(
         alead, fit.tau_months)
     p50 = _combine(anch, analog_rows[rows], table.lead[rows])
+    spread = member_spread_sfu(anch, analog_rows[rows], table.lead[rows])
     resid = table.observed_sfu[rows] - p50
     side = np.where(resid >= 0, table.sig_plus[rows], table.sig_minus[rows])
-    return grid, an._scale_by_lead(table.lead[rows], np.abs(resid) / side, grid), int(rows.sum())
+    u = np.abs(resid) / np.sqrt(side ** 2 + spread ** 2)
+    return grid, an._scale_by_lead(table.lead[rows], u, grid), int(rows.sum())
 
 
 def _make(fc: an.AnchoredForecast, analog_sfu: np.ndarray, grid, scale, n_cal: int, note: str = "") -> AnalogForecast:
     iss = fc.base
     lead = iss.lead_months()
     p50 = _combine(fc.issue.f107_p50, analog_sfu, lead)
-    c = np.maximum(np.interp(lead, grid, scale), fc.fit.scale_at(lead))
-    p95 = p50 + c * (iss.f107_p95 - iss.f107_p50)
-    p5 = np.minimum(np.maximum(p50 - c * (iss.f107_p50 - iss.f107_p5), an.P5_FLOOR_SFU), p50)
+    zs = an.Z95 * member_spread_sfu(fc.issue.f107_p50, analog_sfu, lead)
+    c = np.interp(lead, grid, scale)
+    p95 = p50 + c * np.hypot(iss.f107_p95 - iss.f107_p50, zs)
+    p5 = np.minimum(np.maximum(p50 - c * np.hypot(iss.f107_p50 - iss.f107_p5, zs), an.P5_FLOOR_SFU), p50)
     out = replace(iss, name=f"{METHOD_NAME}:{iss.name}", f107_p50=p50, f107_p95=p95, f107_p5=p5)
     if not np.any(np.isfinite(analog_sfu)):
         note = (note + "; " if note else "") + "no phase-analog forecast (record too short): anchored curve"
