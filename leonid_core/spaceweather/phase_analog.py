@@ -105,6 +105,14 @@ class PhaseAnalog:
         self.level = level_sfu(self.x)
         self.phase = phase_months(smoothed_sfu)
         self._cache: dict[int, np.ndarray | None] = {}
+        # per anchor t: whether its features are defined, and the change x(t+j) - L(t), j = 1..HORIZON
+        # (0 where not observed, ``_have`` False); levels(a) reads only the entries with t + j <= a
+        n = self.x.size
+        self._feat = np.isfinite(self.level) & np.isfinite(self.phase)
+        idx = np.arange(n)[:, None] + np.arange(1, HORIZON_MONTHS + 1)[None, :]
+        val = np.where(idx < n, self.x[np.minimum(idx, n - 1)], np.nan) - self.level[:, None]
+        self._have = np.isfinite(val)
+        self._val = np.where(self._have, val, 0.0)
 
     @classmethod
     def from_observed(cls, obs) -> "PhaseAnalog":
@@ -122,20 +130,17 @@ class PhaseAnalog:
         if a in self._cache:
             return self._cache[a]
         out = None
-        if 0 <= a < self.x.size and np.isfinite(self.level[a]) and np.isfinite(self.phase[a]):
-            t = np.arange(a)
-            t = t[np.isfinite(self.level[t]) & np.isfinite(self.phase[t])]
+        if 0 <= a < self.x.size and self._feat[a]:
+            t = np.flatnonzero(self._feat[:a])
             if t.size >= MIN_TRAINING_MONTHS:
                 w = np.exp(-0.5 * (((self.phase[t] - self.phase[a]) / BW_PHASE_MONTHS) ** 2
                                    + ((self.level[t] - self.level[a]) / BW_LEVEL_SFU) ** 2))
                 j = np.arange(1, HORIZON_MONTHS + 1)
-                idx = t[:, None] + j[None, :]
-                val = np.where(idx <= a, self.x[np.minimum(idx, a)], np.nan) - self.level[t][:, None]
-                have = np.isfinite(val)
-                ww = np.where(have, w[:, None], 0.0)
+                known = self._have[t] & (t[:, None] + j[None, :] <= a)  # observed by month a
+                ww = np.where(known, w[:, None], 0.0)
                 den = ww.sum(axis=0)
                 with np.errstate(invalid="ignore", divide="ignore"):
-                    change = np.where(den > 0, (ww * np.where(have, val, 0.0)).sum(axis=0) / den, np.nan)
+                    change = np.where(den > 0, (ww * self._val[t]).sum(axis=0) / den, np.nan)
                 out = self.level[a] + change
         self._cache[a] = out
         return out
@@ -154,7 +159,7 @@ class PhaseAnalog:
         past = np.concatenate([np.full(max(0, -lo), np.nan), past])
         past = np.where(np.isfinite(past), past, self.level[a])
         series = np.concatenate([past, lev])
-        sm = np.lib.stride_tricks.sliding_window_view(series, 13) @ _W13  # centred on months a-12 .. a+HORIZON-6
+        sm = np.convolve(series, _W13, mode="valid")  # (symmetric weights) centred on months a-12 .. a+HORIZON-6
         k = (months - self.first_month).astype(int) - (a - 12)
         ok = (k >= 0) & (k < sm.size)
         out[ok] = sm[k[ok]]
