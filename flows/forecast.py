@@ -206,7 +206,7 @@ def forecast_flow(histories: str = "", watch_list: str = "", at: str = "", cases
             flow's stages: ingest, forecast (any other stage name is logged and recomputes nothing).
         solar_forecast: The solar-cycle forecast beyond the observations: msfc (NASA MSFC as
             published), anchored (MSFC anchored to the observed level), analog (anchored averaged
-            with a phase-analog regression on the observed record), default (= anchored).
+            with a phase-analog regression on the observed record), default (= analog).
         cb_method: seed (NRLMSISE-00 alone; the forecast's default: its p05..p95 band is calibrated,
             see DEFAULT_FORECAST_CB_METHOD), solar-corrected (NRLMSISE-00 times the solar-activity
             density correction, a power law in F81: the backtest's default) or response-corrected (the

@@ -38,7 +38,7 @@ PARAMETER_DOCS: dict[str, str] = {
                "--refresh accept; a stage this flow does not run is logged and recomputes nothing.",
     "solar_forecast": "The predictive scenario's solar-cycle forecast: msfc (NASA MSFC as published), anchored "
                       "(MSFC anchored to the observed level), analog (anchored averaged with a phase-analog "
-                      "regression on the observed record), default (= anchored).",
+                      "regression on the observed record), default (= analog).",
     "driver_fluctuations": "The predictive scenario's driver fluctuations: none (every case sees the solar "
                            "forecast's smooth F10.7/Ap level) or bootstrap (each case's drivers carry day-to-day "
                            "and storm fluctuations block-bootstrapped from the observed record before the start; "

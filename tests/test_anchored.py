@@ -214,18 +214,21 @@ def test_methods_resolve_and_the_predictive_scenario_uses_the_default(real):
     from leonid_core.backtest.predict import scenario_space_weather
 
     arch, hist = real
-    assert fm.resolve_method("default") == fm.DEFAULT_SOLAR_FORECAST == "anchored"
-    assert fm.parse_methods("msfc,default,anchored") == ["msfc", "anchored"]
+    assert fm.resolve_method("default") == fm.DEFAULT_SOLAR_FORECAST == "analog"
+    assert fm.parse_methods("msfc,default,analog") == ["msfc", "analog"]  # no repeats
     with pytest.raises(ValueError, match="unknown solar-cycle forecast method 'nasa'"):
         fm.resolve_method("nasa")
     t = float(to_mjd("2023-06-15"))
     k = np.zeros(2)
     d = scenario_space_weather("predictive", hist, t, k, arch)
+    a = scenario_space_weather("predictive", hist, t, k, arch, solar_forecast="anchored")
     s = scenario_space_weather("predictive", hist, t, k, arch, solar_forecast="msfc")
-    assert d.issue.name.startswith("anchored:") and not s.issue.name.startswith("anchored:")
-    assert d.issue.issue_month == s.issue.issue_month
+    assert d.issue.name.startswith("analog:") and a.issue.name.startswith("anchored:")
+    assert not s.issue.name.startswith(("anchored:", "analog:"))
+    assert d.issue.issue_month == a.issue.issue_month == s.issue.issue_month
     # the description (in predictions, forecasts, `leonid propagate --json`) names the method used
-    assert d.description.startswith(f"anchored forecast (MSFC issue {s.issue.name} corrected) (50 %")
+    assert d.description.startswith(f"analog forecast (MSFC issue {s.issue.name}")
+    assert a.description.startswith(f"anchored forecast (MSFC issue {s.issue.name} corrected) (50 %")
     assert s.description.startswith(f"MSFC forecast {s.issue.name} (50 %")
 
 
@@ -233,7 +236,7 @@ def test_methods_resolve_and_the_predictive_scenario_uses_the_default(real):
 def test_cli_scores_each_method_with_the_same_columns(tmp_path, capsys):
     from flows.cli import main
 
-    rc = main(["solar-forecast", "--score", str(tmp_path), "--method", "msfc,default", "--archive-dir", str(DATA)])
+    rc = main(["solar-forecast", "--score", str(tmp_path), "--method", "msfc,anchored", "--archive-dir", str(DATA)])
     assert rc == 0
     err = capsys.readouterr().err
     assert "msfc: scored" in err and "anchored: scored" in err
@@ -252,6 +255,8 @@ def test_cli_at_prints_the_anchored_forecast(capsys):
     from flows.cli import main
 
     assert main(["solar-forecast", "--at", "2010-06-15", "--json", "--archive-dir", str(DATA)]) == 0
+    assert json.loads(capsys.readouterr().out)["method"] == "analog"  # the default
+    assert main(["solar-forecast", "--at", "2010-06-15", "--json", "--method", "anchored", "--archive-dir", str(DATA)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "anchored" and out["issue_file"] == "may2010f10.txt"
     assert out["anchored"]["anchor_month"] == "2010-05" and "departure_sfu" in out["anchored"]

@@ -28,8 +28,8 @@ def test_design_rows_have_the_issue_keys_and_ordered_quantiles(capsys, tmp_path)
         q = r["lifetime_years"]
         assert set(q) == {"p05", "p50", "p95"} and 0 < q["p05"] <= q["p50"] <= q["p95"] < 5
         assert r["p_within_5y"] == r["p_within_25y"] == 1.0
-    # a launch 9 months after the packaged observations end: the anchored default, decayed anchor
-    assert out["space_weather"].startswith("anchored forecast (MSFC issue ")
+    # a launch 9 months after the packaged observations end: the analog default, decayed anchor
+    assert out["space_weather"].startswith("analog forecast (MSFC issue ")
     assert (tmp_path / "design_lifetime_band.png").stat().st_size > 10_000
     assert "| 2027-04-15 |" in (tmp_path / "design.md").read_text()
 

@@ -58,9 +58,9 @@ def test_forecast_at_a_date_reports_ages_probabilities_and_writes_the_report(cap
     assert "# Deorbit forecast at 2024-01-01" in md and "forecast_deorbit_dates.png" in md and "41459" in md
     assert (out / "forecast_deorbit_dates.png").stat().st_size > 10_000
     assert json.loads((out / "forecast.json").read_text())["forecasts"][0]["norad_id"] == 41459
-    # the default solar-cycle forecast is the anchored one (the seed's MSFC issue one flag away)
-    assert inp["solar_forecast"] == "anchored" and inp["anchored_forecast"].startswith("anchored forecast at")
-    assert "nov2023" in inp["anchored_forecast"]
+    # the default solar-cycle forecast is analog (the seed's MSFC issue one flag away), with its anchored member
+    assert inp["solar_forecast"] == "analog" and inp["anchored_forecast"].startswith("anchored forecast at")
+    assert "nov2023" in inp["anchored_forecast"] and inp["analog_forecast"].startswith("analog forecast at")
     # the default d is the predictive scenario's auto d for the forecast's C_B method (one definition)
     from leonid_core.backtest.scenarios import AUTO_DISPERSION, DEFAULT_FORECAST_CB_METHOD
 

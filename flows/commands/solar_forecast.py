@@ -2,7 +2,7 @@
 
 Examples::
 
-    leonid solar-forecast --at 2010-06-15 --json                  # the default method (anchored)
+    leonid solar-forecast --at 2010-06-15 --json                  # the default method (analog)
     leonid solar-forecast --at 2010-06-15 --method msfc --json    # the MSFC issue as published
     leonid solar-forecast --at 2026-05-10 --update-cache          # fetch newer issues first
     leonid solar-forecast --score out/                            # score every issue with every method

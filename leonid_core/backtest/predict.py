@@ -195,7 +195,7 @@ def predict_object(
     """C_B for the scenario, the dispersed cases, the scenario's space weather, propagation.
 
     ``solar_forecast``: the predictive scenario's solar-cycle forecast method (msfc, anchored,
-    default = anchored); ``fluctuations``: its driver fluctuations (``bootstrap`` or ``none``,
+    analog, default = analog); ``fluctuations``: its driver fluctuations (``bootstrap`` or ``none``,
     :mod:`leonid_core.spaceweather.fluctuations`).
 
     ``cb``: a C_B from elsewhere (e.g. a catalog, :func:`leonid_core.backtest.cb_source.catalog_cb_estimate`)

@@ -3,7 +3,7 @@
 The Monte Carlo is the predictive backtest's: case 0 nominal, drag scale s ~ LogUniform(1/(1+d),
 1+d) on rho C_B and a solar-flux multiple k ~ N(0, 1) per case (:mod:`leonid_core.backtest.dispersion`).
 Space weather (:func:`default_forecast`): the project's default solar-cycle forecast
-(:mod:`leonid_core.spaceweather.forecast_methods`, anchored) from the newest MSFC issue published
+(:mod:`leonid_core.spaceweather.forecast_methods`, analog) from the newest MSFC issue published
 by the start, joined to the observations up to the start (or their last day, if earlier; the
 anchor's correction then enters decayed), the phase-continued mean solar cycle beyond the issue
 (:func:`leonid_core.operations.lifetime_forecast.forecast_source`, the forecast's own rule).

@@ -4,9 +4,10 @@ latest element set at or before ``at`` -> C_B from the element sets up to ``at``
 by default, or the ``lookback_days`` window ending at the latest element set; only pairs the
 observed space weather covers: pairs after its last observed day are counted and skipped) ->
 space weather: observed to its last observed day, then the solar-cycle forecast of method
-``solar_forecast`` (:mod:`leonid_core.spaceweather.forecast_methods`; ``default`` = anchored:
-the MSFC issue published by the element-set epoch anchored to the observed recent level,
-:mod:`leonid_core.spaceweather.anchored`; ``msfc``: that issue as published) joined to those
+``solar_forecast`` (:mod:`leonid_core.spaceweather.forecast_methods`; ``default`` = analog:
+the MSFC issue published by the element-set epoch anchored to the observed recent level and
+averaged with a phase-analog regression on the observed record, :mod:`leonid_core.spaceweather.analog`;
+``anchored`` the first alone; ``msfc``: that issue as published) joined to those
 observations (the gap between the last observed day and the element set is stated, and
 beyond the issue the phase-continued climatology) ->
 ``n`` dispersed cases (drag scale and flux multiple, as the predictive backtest) -> the

@@ -10,7 +10,10 @@
   by 36) with a phase-analog regression of the observed record on cycle phase and level
   (:mod:`leonid_core.spaceweather.analog`, :mod:`leonid_core.spaceweather.phase_analog`).
 * ``default`` -- the method the predictive scenario and ``leonid forecast`` use unless told
-  otherwise: ``anchored``.
+  otherwise: ``analog`` (since 2026-12-21; ``anchored`` before). It meets the forecast target
+  (12-month RMSE 0.848 x MSFC's over the 325 issues, 5-95 % coverage 0.91; better than anchored
+  at every lead 6-24 months, coverage 0.88-0.92) and moves the predictive scenario's median error
+  on the shared set from +32 d to +13 d (seed C_B; README "The project's own solar-cycle forecast").
 
 Every method yields issues of the same form (:class:`~leonid_core.spaceweather.msfc.MsfcIssue`:
 13-month smoothed F10.7 at 5/50/95 % and Ap per month), so the forecast space-weather source
@@ -20,7 +23,7 @@ and the scoring treat them alike.
 from __future__ import annotations
 
 SOLAR_FORECAST_METHODS = ("msfc", "anchored", "analog")
-DEFAULT_SOLAR_FORECAST = "anchored"
+DEFAULT_SOLAR_FORECAST = "analog"
 SEED_SOLAR_FORECAST = "msfc"
 METHOD_CHOICES = (*SOLAR_FORECAST_METHODS, "default")
 
