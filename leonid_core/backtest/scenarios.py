@@ -37,11 +37,15 @@ SCENARIO_TITLES = {"perfect": "Perfect knowledge", "historical": "Historical con
 #: at the former 5 %: 3.090); historical (2026-12-15, sweep 0-50 %): seed 35 % (0.408),
 #: solar-corrected 25 % (0.408); predictive (2026-12-19, the default solar-cycle forecast and the
 #: C_B as known at the start, 21 cases, sweep 10/25/40 %): seed 40 % (1.000; at 25 %: 1.176),
-#: solar-corrected 40 % (0.935; at 25 %: 1.293). Both predictive optima lie at the sweep's edge.
+#: solar-corrected 40 % (0.935; at 25 %: 1.293). Re-swept to 55 % on 2026-12-21 (seed 1.140,
+#: solar-corrected 1.142): 40 % is an interior optimum. response-corrected, its own sweeps
+#: (2026-12-21, bench/accuracy/response_table2.py, kappa fitted without the object, 5-fold by
+#: object; bench/accuracy/README.md section 7): perfect 2 % (CvM 1.617; 4 %: 2.552), historical
+#: 25 % (0.304; 20 %: 0.381, 30 %: 0.409), predictive 40 % (0.829; 25 %: 1.218, 55 %: 1.030;
+#: with the anchored forecast, the default when swept; the 55 % points above too).
 AUTO_DISPERSION: dict[str, dict[str, float]] = {
     "solar-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.40},
     "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.40},
-    #: PROVISIONAL until its own sweeps (bench/accuracy/response_table2.py): the power law's d
     "response-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.40},
 }
 #: where AUTO_DISPERSION comes from (shown in reports next to an auto d)
