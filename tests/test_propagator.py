@@ -138,7 +138,7 @@ def test_step_halving_converges_at_rk4_order():
     finals = []
     for f in (4.0, 2.0, 1.0):
         r = propagate(el, EPOCH, 0.02, SW, max_days=200, max_dh_km=8.0 * f, max_angle_rad=1.0 * f,
-                      density_model=model, max_step_days=100.0)
+                      density_model=model, max_step_days=100.0, scheme="rk4")
         finals.append(r.final_a_km[0])
     d1, d2 = abs(finals[0] - finals[1]), abs(finals[1] - finals[2])
     assert d1 > 0 and d2 < d1 / 6.0

@@ -79,7 +79,9 @@ def test_kappa_zero_is_the_seed_and_the_hook_gets_the_state_altitude():
 
     c = propagate(el, EPOCH, 0.02, sw, density_factor=Probe(0.4), max_days=800)
     alts = np.concatenate(seen)
-    assert 299.0 < alts.min() and alts.max() < 411.0  # the mean SMA altitude along the decay
+    # the mean SMA altitude along the decay; the last step's stage states (y + h k1 for the
+    # default Kutta end stage) lie up to one step's decay (<= 2 km) below the 300 km crossing
+    assert 297.9 < alts.min() and alts.max() < 411.0
     assert alts.max() > 409.0 and alts.min() < 302.0
     # at F81 = 200 sfu NRLMSISE-00 over-responds: the corrected density is lower, the life longer
     assert c.deorbit_mjd[0] > b.deorbit_mjd[0]
@@ -89,8 +91,10 @@ def test_kappa_zero_is_the_seed_and_the_hook_gets_the_state_altitude():
 
 
 def test_compiled_path_matches_the_exact_per_stage_path():
-    """The compiled NRLMSISE-00 stages 2-4 take the factor at the step's start altitude; the
-    Python path (any other density model) evaluates it at every stage's own state."""
+    """The compiled NRLMSISE-00 stages take the factor at the step's start altitude (RK4 stages
+    2-4) or at y + h/2 k1 and y + h k1 (the default Kutta stages: measured 1.9e-6 of the life
+    from the exact path, RK4's compiled path 7.9e-5); the Python path (any other density model)
+    evaluates it at every stage's own state."""
     from test_solar_correction import LinearFluxSource
 
     src = LinearFluxSource(f0=130.0, slope_per_day=0.25)
@@ -105,7 +109,7 @@ def test_compiled_path_matches_the_exact_per_stage_path():
     plain = propagate(el, EPOCH, 0.03, src, max_days=400)
     life = exact.deorbit_mjd[0] - EPOCH
     assert fast.status[0] == exact.status[0] == "deorbited"
-    assert abs(fast.deorbit_mjd[0] - exact.deorbit_mjd[0]) < 1e-4 * life
+    assert abs(fast.deorbit_mjd[0] - exact.deorbit_mjd[0]) < 1e-5 * life
     assert abs(plain.deorbit_mjd[0] - exact.deorbit_mjd[0]) > 1.0  # the correction matters here
 
 

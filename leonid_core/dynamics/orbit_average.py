@@ -339,3 +339,26 @@ def rk4_rest_nrlmsise00(msiscalc, t_mjd, y, cb_scaled, dt_days, k1, f107, f107a,
                                  cos_e, sin_e, w, omega, short_period)
     y_new = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return y_new, max(b2, b3, b4)
+
+
+@_jit
+def kutta3_rest_nrlmsise00(msiscalc, t_mjd, y, cb_mid, cb_end, dt_days, k1, f107, f107a, ap, cos_e, sin_e, w,
+                           omega, short_period):
+    """Stages 2-3 of Kutta's third-order rule with :func:`rates_nrlmsise00`
+    -> (new state, k3, orbit-mean density of stage 3, first_bad).
+
+    Kutta (1901): ``k2 = f(t + h/2, y + h/2 k1)``, ``k3 = f(t + h, y - h k1 + 2 h k2)``,
+    ``y_new = y + h/6 (k1 + 4 k2 + k3)``: the stage times and weights of the classical RK4
+    (1/6 at t, 4/6 at the midpoint, 1/6 at the end) with one midpoint evaluation instead of
+    two, so the drivers and the Earth's rotation under the orbit (the orbit-mean rates vary
+    by ~1 % with UT) are sampled as RK4 samples them. Arguments as :func:`rk4_rest_nrlmsise00`,
+    with the scaled C_B of the midpoint stage (``cb_mid``) and of the end stage (``cb_end``).
+    """
+    h = dt_days * SECONDS_PER_DAY
+    t_mid = t_mjd + 0.5 * dt_days
+    k2, _, b2 = rates_nrlmsise00(msiscalc, t_mid, y + 0.5 * h * k1, cb_mid, f107[0], f107a[0], ap[0],
+                                 cos_e, sin_e, w, omega, short_period)
+    k3, rho3, b3 = rates_nrlmsise00(msiscalc, t_mjd + dt_days, y + h * (2.0 * k2 - k1), cb_end, f107[1],
+                                    f107a[1], ap[1], cos_e, sin_e, w, omega, short_period)
+    y_new = y + (h / 6.0) * (k1 + 4.0 * k2 + k3)
+    return y_new, k3, rho3, max(b2, b3)

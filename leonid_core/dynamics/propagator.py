@@ -27,7 +27,19 @@ Forces
 
 Integration
 -----------
-Classical 4th-order Runge-Kutta, per-case step ``dt = max_dh_km / |da/dt|`` (the step is
+Kutta's third-order rule with its end stage reused as the next step's first stage by default
+(``scheme="kutta3-reuse"``): the stage times and weights of the classical RK4 -- 1/6 at the
+step's start, 4/6 at its midpoint, 1/6 at its end, which is how the daily drivers and the
+Earth's rotation under the orbit (the orbit-mean rates vary by ~1 % with UT, so the stage
+times matter) are sampled -- with 2 NRLMSISE-00 evaluations per step instead of RK4's 4. The
+reused stage is evaluated at ``y - h k1 + 2 h k2``, O(h^2) from the step's result, so the
+scheme is formally second order (on the smooth test problem of ``tests/test_integration_schemes.py``
+its error at the default step is 1.9e-4 km after 200 days, kutta3's 1.8e-4); at the
+driver-limited steps used (1 day with daily drivers, <= 2 days with the forecast) it moved the
+cold historical backtest's predictions by a median 0.004 d (max 0.084 d) against RK4, 1.55x
+cheaper per object (bench/README.md, cost per object). ``scheme="kutta3"`` (3 evaluations per
+step, third order) and ``"rk4"`` (4, fourth order) are kept.
+Per-case step ``dt = max_dh_km / |da/dt|`` (the step is
 conditioned on the rate of altitude decay), at most ``max_angle_rad`` of J2 turning of the
 geometry, bounded by ``[min_step_days, max_step_days]``
 and by the space-weather source's own time resolution (``source.max_step_days``:
@@ -52,6 +64,7 @@ from leonid_core.dynamics.orbit_average import (
     PERIODIC_MAX_E,
     PERIODIC_NODES,
     gauss_legendre_eccentric_anomaly,
+    kutta3_rest_nrlmsise00,
     periodic_eccentric_anomaly,
     j2_secular_rates_nb,
     quadrature_points,
@@ -69,6 +82,9 @@ STATUS_COVERAGE_END = "coverage_end"
 _SUN_RATE_RAD_S = 2.0 * np.pi / (365.2422 * SECONDS_PER_DAY)
 
 _COVERAGE_EPS_DAYS = 1.0e-6
+
+#: integration schemes (:func:`propagate` ``scheme``)
+SCHEMES = ("rk4", "kutta3", "kutta3-reuse")
 
 _HISTORY_KEYS = ("t_mjd", "a_km", "e", "inc_rad", "raan_rad", "argp_rad", "rho_mean_kg_m3")
 
@@ -117,7 +133,11 @@ class _Rhs:
     """
 
     def __init__(self, space_weather: SpaceWeatherSource, n_quadrature: int, density_model, omega_atm_rad_s,
-                 short_period_radius: bool = True, density_factor=None, periodic_nodes: bool = False):
+                 short_period_radius: bool = True, density_factor=None, periodic_nodes: bool = False,
+                 scheme: str = "rk4"):
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown integration scheme {scheme!r}; expected one of {SCHEMES}")
+        self.scheme = scheme
         self.short_period_radius = bool(short_period_radius)
         self.density_factor = density_factor
         self.sw = space_weather
@@ -131,8 +151,9 @@ class _Rhs:
 
     def _factor(self, t_mjd, drivers, y):
         """The ``density_factor`` hook at ``t_mjd``; a hook with ``uses_altitude = True`` also gets
-        the mean SMA altitude ``a - R_E`` [km] of the state ``y`` (for the compiled stages 2-4 the
-        step's start state: within a step the SMA falls by <= 2 km)."""
+        the mean SMA altitude ``a - R_E`` [km] of the state ``y`` (for the compiled RK4 stages 2-4
+        the step's start state: within a step the SMA falls by <= 2 km; for the compiled Kutta
+        stages y + h/2 k1 and y + h k1)."""
         if getattr(self.density_factor, "uses_altitude", False):
             return self.density_factor(t_mjd, drivers, np.asarray(y)[0] - R_EARTH_KM)
         return self.density_factor(t_mjd, drivers)
@@ -208,6 +229,46 @@ class _Rhs:
             raise ValueError("NRLMSISE-00 returned a non-finite density")  # pragma: no cover
         return y_new
 
+    def step_rest(self, t_mjd, y, cb_scaled, case, dt_days, k1):
+        """The stages after k1 of one step of ``self.scheme`` -> (new state, k_end, rho_end):
+        for ``kutta3*`` the end stage's rates and orbit-mean density (``kutta3-reuse`` takes
+        them as the next step's k1), None for ``rk4``."""
+        if self.scheme == "rk4":
+            return self.rk4_rest(t_mjd, y, cb_scaled, case, dt_days, k1), None, None
+        if self.native is None:
+            h = dt_days * SECONDS_PER_DAY
+            k2, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k1, cb_scaled, case)
+            k3, rho3 = self(t_mjd + dt_days, y + h * (2.0 * k2 - k1), cb_scaled, case)
+            return y + (h / 6.0) * (k1 + 4.0 * k2 + k3), k3, rho3
+        t_mjd = np.ascontiguousarray(t_mjd, dtype=float)
+        m = t_mjd.size
+        drivers = self.sw.msis_inputs(np.stack((t_mjd + 0.5 * dt_days, t_mjd + dt_days)), case)
+        self.n_density_calls += 2
+        ensure_native_switches()
+        f107, f107a, ap = _driver_arrays(drivers, (2, m))
+        cb_mid = cb_end = np.ascontiguousarray(cb_scaled, dtype=float)
+        fac_end = None
+        if self.density_factor is not None:
+            # each stage with its own factor, at its own time and drivers; an altitude-aware hook
+            # gets the midpoint stage's state y + h/2 k1 and, for the end stage (whose state needs
+            # k2, inside the kernel), y + h k1 (its SMA to O(h^2) of a <= 2 km step)
+            h = dt_days * SECONDS_PER_DAY
+            fac_mid, fac_end = [np.broadcast_to(np.asarray(self._factor(
+                t_mjd + frac * dt_days, type(drivers)(f107=f107[j], f107a=f107a[j], ap=ap[j]),
+                y + frac * h * k1), float), (m,)) for j, frac in ((0, 0.5), (1, 1.0))]
+            cb_mid = np.ascontiguousarray(cb_scaled * fac_mid)
+            cb_end = np.ascontiguousarray(cb_scaled * fac_end)
+        y_new, k3, rho3, bad = kutta3_rest_nrlmsise00(
+            self.native, t_mjd, np.ascontiguousarray(y, dtype=float), cb_mid, cb_end, dt_days, k1, f107, f107a, ap,
+            self.cosE, self.sinE, self.w, self.omega, self.short_period_radius)
+        if bad >= 0:
+            # the stages again through the checked single-stage path, which raises with the point
+            h = dt_days * SECONDS_PER_DAY
+            k2, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k1, cb_scaled, case)
+            self(t_mjd + dt_days, y + h * (2.0 * k2 - k1), cb_scaled, case)
+            raise ValueError("NRLMSISE-00 returned a non-finite density")  # pragma: no cover
+        return y_new, k3, (rho3 if fac_end is None else rho3 * fac_end)
+
     def _rk4_rest_stagewise(self, t_mjd, y, cb_scaled, case, dt_days, k1):
         h = dt_days * SECONDS_PER_DAY
         k2, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k1, cb_scaled, case)
@@ -268,6 +329,7 @@ def propagate(
     short_period_radius: bool = True,
     propulsion=None,
     density_factor=None,
+    scheme: str = "kutta3-reuse",
 ) -> PropagationResult:
     """Propagate N cases of mean elements until the mean SMA altitude crosses ``threshold_km``.
 
@@ -333,6 +395,14 @@ def propagate(
         with the attribute ``uses_altitude = True`` is called ``(t_mjd, MsisInputs, alt_km)``
         with the state's mean SMA altitude ``a - R_E`` [km] (e.g.
         :class:`leonid_core.drag.response_correction.ResponseDensityCorrection`).
+    scheme : str
+        ``kutta3-reuse`` (default): Kutta's third-order rule with the end stage of a step
+        reused as the next step's first stage (2 density evaluations per step, formally second
+        order: that stage's state differs from the step's result by O(h^2); the recorded
+        history's ``rho_mean_kg_m3`` of a step is then that stage's density); ``kutta3``:
+        Kutta's rule (3 per step at the classical RK4's stage times and weights, third order);
+        ``rk4``: the classical RK4 (4 per step). With ``propulsion`` the end stage is not
+        reused (the controller moves the state after a step).
     """
     sizes = [np.size(v) for v in (elements.a_km, elements.e, elements.inc_rad, elements.raan_rad,
                                   elements.argp_rad, cb_m2_per_kg, scale)]
@@ -362,7 +432,8 @@ def propagate(
 
     control = None if propulsion is None else propulsion.controller(n_cases)
     rhs = _Rhs(space_weather, n_quadrature, density_model, omega_atm_rad_s, short_period_radius, density_factor,
-               periodic_nodes=periodic)
+               periodic_nodes=periodic, scheme=scheme)
+    reuse = scheme == "kutta3-reuse" and propulsion is None  # the controller moves the state after a step
     src_step = float(getattr(space_weather, "max_step_days", np.inf))
     step_cap_days = min(max_step_days, src_step, max_days)
     cov_lo, cov_hi = getattr(space_weather, "coverage_mjd", (-np.inf, np.inf))
@@ -391,6 +462,7 @@ def propagate(
     # the active cases' time, state, C_B and realisation, filtered as cases end
     ta, ya, cba = t[active], y[:, active], cb_scaled[active]
     ca = None if case_idx is None else case_idx[active]
+    k_next = rho_next = None  # the end stage of the last step, for kutta3-reuse
     while active.size:
         # stop cases that reached the end of the space-weather coverage (opt-in)
         if stop_at_coverage_end:
@@ -403,12 +475,18 @@ def propagate(
                 keep = ~at_end
                 active, ta, ya, cba = active[keep], ta[keep], ya[:, keep], cba[keep]
                 ca = None if ca is None else ca[keep]
+                k_next = rho_next = None
                 continue
-        k1, rho_mean = rhs(ta, ya, cba, ca)
+        if k_next is None:
+            k1, rho_mean = rhs(ta, ya, cba, ca)
+        else:
+            k1, rho_mean = k_next, rho_next
         if record_history:
             hist_rows.append((active.copy(), ta.copy(), ya.copy(), rho_mean))
         dt = _step_days(k1, ya, ta, max_dh_km, max_angle_rad, min_step_days, step_cap_days, t_end, dt_limit_mjd)
-        y_new = rhs.rk4_rest(ta, ya, cba, ca, dt, k1)
+        y_new, k_end, rho_end = rhs.step_rest(ta, ya, cba, ca, dt, k1)
+        if reuse:
+            k_next, rho_next = k_end, rho_end
         t_new = ta + dt
         n_steps += 1
         if control is not None:
@@ -439,6 +517,8 @@ def propagate(
             keep = ~ended
             active, t_new, y_new, cba = active[keep], t_new[keep], y_new[:, keep], cba[keep]
             ca = None if ca is None else ca[keep]
+            if reuse:
+                k_next, rho_next = np.ascontiguousarray(k_next[:, keep]), rho_next[keep]
         if control is not None:
             cba = cb_scaled[active] * control.cb_factor(active)
         ta, ya = t_new, y_new
