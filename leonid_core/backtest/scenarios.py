@@ -43,9 +43,16 @@ SCENARIO_TITLES = {"perfect": "Perfect knowledge", "historical": "Historical con
 #: object; bench/accuracy/README.md section 7): perfect 2 % (CvM 1.617; 4 %: 2.552), historical
 #: 25 % (0.304; 20 %: 0.381, 30 %: 0.409), predictive 40 % (0.829; 25 %: 1.218, 55 %: 1.030;
 #: with the anchored forecast, the default when swept; the 55 % points above too).
+#: Predictive re-swept with the ``analog`` default forecast (2026-12-21 18:46 UTC, 90 objects, 20
+#: cases, d 10/25/40/55 %; ``table2_oos.py --scenarios predictive --methods seed|kfold
+#: --predictive-cases 20 --predictive-d 0.1,0.25,0.4,0.55 --solar-forecast analog``,
+#: bench/accuracy/results/solar_default/analog_dsweep/): seed 25 % (CvM 0.649; 10 %: 0.808,
+#: 40 %: 0.714, 55 %: 0.915) -- the seed row's predictive d moves from 40 % to 25 %; solar-corrected
+#: 40 % (0.687; 25 %: 0.890, 55 %: 0.903) -- unchanged. response-corrected's predictive d is from
+#: the anchored sweep (not re-swept).
 AUTO_DISPERSION: dict[str, dict[str, float]] = {
     "solar-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.40},
-    "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.40},
+    "seed": {"perfect": 0.05, "historical": 0.35, "predictive": 0.25},
     "response-corrected": {"perfect": 0.02, "historical": 0.25, "predictive": 0.40},
 }
 #: where AUTO_DISPERSION comes from (shown in reports next to an auto d)
