@@ -11,6 +11,7 @@ def register(sub) -> None:
     from flows.runtime import add_runtime_arguments
     from leonid_core.backtest import scenarios as S
     from leonid_core.drag.solar_correction import CB_METHOD_HELP, CB_METHODS, DEFAULT_CB_METHOD
+    from leonid_core.spaceweather.fluctuations import DEFAULT_FLUCTUATIONS, FLUCTUATION_CHOICES
 
     auto = "; ".join(f"{m}: " + " / ".join(f"{s} {100 * d:g} %%" for s, d in t.items())
                      for m, t in S.AUTO_DISPERSION.items())
@@ -61,7 +62,7 @@ def register(sub) -> None:
                         "whitepaper's), anchored (MSFC anchored to the observed recent level), analog (anchored averaged "
                         "with a phase-analog regression on the observed record), default (= "
                         + DEFAULT_SOLAR_FORECAST + ")")
-    p.add_argument("--driver-fluctuations", default="none", choices=("none", "bootstrap"),
+    p.add_argument("--driver-fluctuations", default=DEFAULT_FLUCTUATIONS, choices=FLUCTUATION_CHOICES,
                    help="predictive scenario: none (default; every case sees the solar forecast's smooth F10.7/Ap "
                         "level) or bootstrap (each case's drivers carry day-to-day and storm fluctuations "
                         "block-bootstrapped from the observed record before the start)")

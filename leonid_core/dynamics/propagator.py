@@ -199,25 +199,35 @@ class _Rhs:
         return averaged_rates(y, cb_scaled, rho, self.cosE, self.sinE, self.w, self.omega,
                               self.short_period_radius)
 
+    def _mid_end_drivers(self, t_mjd, dt_days, case, n_stages):
+        """One driver lookup at a step's midpoint and end for the compiled stages after k1 ->
+        (contiguous t_mjd, drivers, (f107, f107a, ap) each (2, m)); counts ``n_stages`` density calls."""
+        t_mjd = np.ascontiguousarray(t_mjd, dtype=float)
+        drivers = self.sw.msis_inputs(np.stack((t_mjd + 0.5 * dt_days, t_mjd + dt_days)), case)
+        self.n_density_calls += n_stages
+        ensure_native_switches()
+        return t_mjd, drivers, _driver_arrays(drivers, (2, t_mjd.size))
+
+    def _mid_end_factors(self, t_mjd, dt_days, drivers, f107, f107a, ap, states):
+        """The density factor at the midpoint and the end of a step, each (m,), with the states
+        ``states`` = (midpoint state, end state) given to an altitude-aware hook."""
+        m = t_mjd.size
+        return [np.broadcast_to(np.asarray(self._factor(
+            t_mjd + frac * dt_days, type(drivers)(f107=f107[j], f107a=f107a[j], ap=ap[j]), state), float), (m,))
+            for j, frac, state in ((0, 0.5, states[0]), (1, 1.0, states[1]))]
+
     def rk4_rest(self, t_mjd, y, cb_scaled, case, dt_days, k1):
         """Stages 2-4 of a classical RK4 step of dt_days (k1 given) -> the new (6, m) state."""
         if self.native is None:
             return self._rk4_rest_stagewise(t_mjd, y, cb_scaled, case, dt_days, k1)
         # one driver lookup for the midpoint (stages 2 and 3) and the end (stage 4)
-        t_mjd = np.ascontiguousarray(t_mjd, dtype=float)
-        m = t_mjd.size
-        drivers = self.sw.msis_inputs(np.stack((t_mjd + 0.5 * dt_days, t_mjd + dt_days)), case)
-        self.n_density_calls += 3
-        ensure_native_switches()
-        f107, f107a, ap = _driver_arrays(drivers, (2, m))
+        t_mjd, drivers, (f107, f107a, ap) = self._mid_end_drivers(t_mjd, dt_days, case, n_stages=3)
         if self.density_factor is not None:
             # the compiled stages 2-4 share one C_B, so they share one factor: (4 f_mid + f_end) / 5
             # gives the stages' RK4-weighted factor mean of the exact per-stage factors (k1 has
             # f(t)), i.e. no first-order bias; the factor follows the 81-day mean F10.7 and the
             # season, smooth within a (<= 1 day) step (tested against the exact per-stage path)
-            fac = [np.broadcast_to(np.asarray(self._factor(
-                t_mjd + frac * dt_days, type(drivers)(f107=f107[j], f107a=f107a[j], ap=ap[j]), y), float), (m,))
-                for j, frac in ((0, 0.5), (1, 1.0))]
+            fac = self._mid_end_factors(t_mjd, dt_days, drivers, f107, f107a, ap, (y, y))
             cb_scaled = cb_scaled * (0.8 * fac[0] + 0.2 * fac[1])
         y_new, bad = rk4_rest_nrlmsise00(self.native, t_mjd, np.ascontiguousarray(y, dtype=float),
                                          np.ascontiguousarray(cb_scaled, dtype=float), dt_days, k1,
@@ -240,12 +250,7 @@ class _Rhs:
             k2, _ = self(t_mjd + 0.5 * dt_days, y + 0.5 * h * k1, cb_scaled, case)
             k3, rho3 = self(t_mjd + dt_days, y + h * (2.0 * k2 - k1), cb_scaled, case)
             return y + (h / 6.0) * (k1 + 4.0 * k2 + k3), k3, rho3
-        t_mjd = np.ascontiguousarray(t_mjd, dtype=float)
-        m = t_mjd.size
-        drivers = self.sw.msis_inputs(np.stack((t_mjd + 0.5 * dt_days, t_mjd + dt_days)), case)
-        self.n_density_calls += 2
-        ensure_native_switches()
-        f107, f107a, ap = _driver_arrays(drivers, (2, m))
+        t_mjd, drivers, (f107, f107a, ap) = self._mid_end_drivers(t_mjd, dt_days, case, n_stages=2)
         cb_mid = cb_end = np.ascontiguousarray(cb_scaled, dtype=float)
         fac_end = None
         if self.density_factor is not None:
@@ -253,9 +258,8 @@ class _Rhs:
             # gets the midpoint stage's state y + h/2 k1 and, for the end stage (whose state needs
             # k2, inside the kernel), y + h k1 (its SMA to O(h^2) of a <= 2 km step)
             h = dt_days * SECONDS_PER_DAY
-            fac_mid, fac_end = [np.broadcast_to(np.asarray(self._factor(
-                t_mjd + frac * dt_days, type(drivers)(f107=f107[j], f107a=f107a[j], ap=ap[j]),
-                y + frac * h * k1), float), (m,)) for j, frac in ((0, 0.5), (1, 1.0))]
+            fac_mid, fac_end = self._mid_end_factors(t_mjd, dt_days, drivers, f107, f107a, ap,
+                                                     (y + 0.5 * h * k1, y + h * k1))
             cb_mid = np.ascontiguousarray(cb_scaled * fac_mid)
             cb_end = np.ascontiguousarray(cb_scaled * fac_end)
         y_new, k3, rho3, bad = kutta3_rest_nrlmsise00(
