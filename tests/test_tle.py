@@ -62,6 +62,31 @@ def test_checksum_failure_detected_when_one_digit_corrupted():
     assert tle.validate_tle_pair(l1, fix(bad)) == []
 
 
+def test_fast_checksum_equals_python_sgp4_on_every_character():
+    """tle.tle_checksum (bytes summed in C) against python-sgp4's reader, character by
+    character: every ASCII character in every column, real lines, and non-ASCII lines
+    (a non-ASCII digit counts its value in both; '²' makes both raise ValueError)."""
+    from sgp4.io import compute_checksum
+
+    lines = [ln for ln in (HIST / "4814.tle").read_text().splitlines() if ln[:2] in ("1 ", "2 ")]
+    for ln in lines:
+        assert tle.tle_checksum(ln) == compute_checksum(ln) == int(ln[68])
+    base = lines[0]
+    for col in range(69):
+        for code in range(128):
+            ln = base[:col] + chr(code) + base[col + 1:]
+            assert tle.tle_checksum(ln) == compute_checksum(ln), (col, code)
+    for odd in ("\u0663", "\u00e9", "\u2013"):  # Arabic-Indic three, e acute, en dash
+        ln = base[:20] + odd + base[21:]
+        assert tle.tle_checksum(ln) == compute_checksum(ln)
+    ln = base[:20] + "\u00b2" + base[21:]
+    with pytest.raises(ValueError):
+        compute_checksum(ln)
+    with pytest.raises(ValueError):
+        tle.tle_checksum(ln)
+    assert tle.tle_checksum("1 " + "9" * 66 + "-") == (9 * 66 + 1) % 10
+
+
 def test_wrong_line_number_detected():
     _, l1, l2 = first_pair()
     problems = tle.validate_tle_pair(l1, fix("3" + l2[1:]))

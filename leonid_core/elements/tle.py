@@ -52,7 +52,6 @@ import numpy as np
 import pandas as pd
 from sgp4.alpha5 import from_alpha5
 from sgp4.api import WGS72, Satrec
-from sgp4.io import compute_checksum
 
 from leonid_core.constants import R_EARTH_KM
 from leonid_core.elements.report import Collector, IngestReport, TLEFormatError
@@ -146,6 +145,29 @@ _L2_FIELDS = (
 _L2_BLANKS = (1, 7, 16, 25, 33, 42, 51)
 
 
+#: byte -> its checksum value: a digit its value, '-' 1, anything else 0 (the TLE rule)
+_CHECKSUM_VALUE = bytes(
+    (b - 48) if 48 <= b <= 57 else 1 if b == 45 else 0 for b in range(256)
+)
+
+
+def tle_checksum(line: str) -> int:
+    """TLE checksum of columns 1-68: the digits' sum plus 1 per '-', mod 10.
+
+    The same number as python-sgp4's ``sgp4.io.compute_checksum`` (tested on every ASCII
+    character and on non-ASCII lines), summed in C over the line's bytes instead of a Python
+    generator over its characters (the ingest's largest cost). A line with a non-ASCII
+    character takes python-sgp4's own rule (``str.isdigit``/``int`` per character, so a
+    non-ASCII digit counts its value and a digit-like character ``int`` rejects raises
+    ValueError, an unparsable element set), so both give the same verdict on every line."""
+    head = line[:68]
+    try:
+        raw = head.encode("ascii")
+    except UnicodeEncodeError:
+        return sum((int(c) if c.isdigit() else c == "-") for c in head) % 10
+    return sum(raw.translate(_CHECKSUM_VALUE)) % 10
+
+
 def _catnum(field: str) -> int:
     """Catalog number field (cols 3-7), Alpha-5 aware -> int."""
     field = field.strip()
@@ -182,7 +204,7 @@ def validate_tle_pair(line1: str, line2: str) -> list[tuple[str, str]]:
         if not line[68].isdigit():
             problems.append(("checksum", f"line {num} column 69 {line[68]!r} is not a checksum digit"))
         else:
-            expected = compute_checksum(line)  # mod 10 of columns 1-68, '-' counts 1
+            expected = tle_checksum(line)  # mod 10 of columns 1-68, '-' counts 1
             if int(line[68]) != expected:
                 problems.append(("checksum", f"line {num} checksum {line[68]} does not match computed {expected}"))
         bad_blanks = [i + 1 for i in blanks if line[i] != " "]
