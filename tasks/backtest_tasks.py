@@ -151,10 +151,10 @@ def ingest_object(store: ArtefactStore, params: dict, upstream: dict) -> dict:
 def prepare_cb(store: ArtefactStore, params: dict, upstream: dict) -> dict:
     """Truth, start state and C_B traces of one object (upstream: ingest)."""
     from leonid_core.backtest.setup import prepare_object, setup_to_artefact
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+    from leonid_core.spaceweather.history import historical_space_weather
 
     table = store.read_table("ingest", upstream["ingest"], "tle")
-    sw = HistoricalSpaceWeather(_history(params["space_weather_file"]))
+    sw = historical_space_weather(_history(params["space_weather_file"]))
     nid = int(params["norad_id"])
     with excluding(nid, "set-up"):
         setup = prepare_object(nid, table, params.get("decay_mjd"), sw, lead_days=float(params["lead_days"]))

@@ -147,10 +147,10 @@ def scenario_space_weather(scenario: str, history, start_mjd: float, flux_k: np.
     msfc, anchored, default) made from the MSFC issues published and the observations made
     by ``start_mjd`` only, with the driver ``fluctuations`` of
     :mod:`leonid_core.spaceweather.fluctuations` (``bootstrap``, or ``none``: the smooth forecast)."""
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+    from leonid_core.spaceweather.history import historical_space_weather
 
     if scenario in ("perfect", "historical"):
-        return HistoricalSpaceWeather(history)
+        return historical_space_weather(history)
     if scenario == "predictive":
         from leonid_core.spaceweather.forecast_methods import contemporary_source, resolve_method
         method = resolve_method(solar_forecast)
@@ -205,7 +205,7 @@ def predict_object(
     correction's fitted defaults (out-of-sample studies fit them on training objects). The
     correction also applies in propagation when ``cb`` is given.
     """
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+    from leonid_core.spaceweather.history import historical_space_weather
 
     correction = correction_for(cb_method, coefficients)
     cases = sample_cases(setup.norad_id, scenario, n_dispersed, dispersion)  # case 0 nominal
@@ -222,7 +222,7 @@ def predict_object(
             known = known_at_start_source(history, sw, setup.start_mjd)
         try:
             cb = cb_for_scenario(setup, scenario, lookback_days, correction,
-                                 None if correction is None else HistoricalSpaceWeather(history),
+                                 None if correction is None else historical_space_weather(history),
                                  known_at_start=known)
         except SpaceWeatherCoverageError as exc:
             raise ObjectExcluded(setup.norad_id, f"space weather: {exc}") from None

@@ -153,7 +153,7 @@ def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: flo
     last pairs never reads observations after the forecast's start; None: the observed record
     alone (only for dates whose following 40 days are observed, e.g. studies)."""
     from leonid_core.drag.solar_correction import corrected_pairs
-    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+    from leonid_core.spaceweather.history import historical_space_weather
 
     t_cb = t[t["epoch_mjd"] <= t_obs_mjd]
     n_skipped = int(len(t) - len(t_cb))
@@ -161,7 +161,7 @@ def cb_from_element_sets(norad_id: int, t: pd.DataFrame, history, t_obs_mjd: flo
         raise ForecastNotPossible(f"object {norad_id}: fewer than 3 element sets up to the last observed "
                                   f"space-weather day {mjd_to_iso(t_obs_mjd)[:10]} for C_B")
     if forecast is None:
-        observed = HistoricalSpaceWeather(history)
+        observed = historical_space_weather(history)
     else:
         from leonid_core.spaceweather.known_at_start import known_at_start_source
 

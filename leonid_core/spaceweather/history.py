@@ -16,6 +16,9 @@ ap-unit scale (~2 nT). Days are UTC calendar days.
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -27,6 +30,8 @@ __all__ = [
     "SpaceWeatherHistory",
     "SpaceWeatherReport",
     "HistoricalSpaceWeather",
+    "historical_space_weather",
+    "history_fingerprint",
     "SpaceWeatherCoverageError",
     "SpaceWeatherGapError",
     "FLARE_BURST_SFU",
@@ -489,3 +494,59 @@ class HistoricalSpaceWeather:
             f107a=self._f107a[d],
             ap=np.take(self._ap_table, k, axis=0),
         )
+
+
+# ----------------------------------------------------------------------------------------
+# One HistoricalSpaceWeather per history content, shared by the tasks of a process
+# ----------------------------------------------------------------------------------------
+
+#: shared sources kept per process (a run uses one or two space-weather files)
+_SHARED_MAX = 4
+_shared: OrderedDict = OrderedDict()
+_shared_lock = threading.Lock()
+
+
+def history_fingerprint(history: SpaceWeatherHistory) -> str:
+    """Content fingerprint of a history (blake2b of every field a source reads: the daily
+    arrays, ``mjd0``, ``source`` and ``gaps``); computed once per history object (its arrays are
+    read-only) and equal for equal content, e.g. the copies a Dask worker unpickles."""
+    fp = history.__dict__.get("_content_fingerprint")
+    if fp is None:
+        m = hashlib.blake2b(digest_size=20)
+        m.update(f"{history.mjd0}|{history.source}|{sorted(history.gaps.items())}".encode())
+        for name in ("dates", "f107_obs", "f107_adj", "f107_obs_ctr81", "f107_obs_lst81", "ap_daily", "ap_3h",
+                     "observed", "valid"):
+            a = np.ascontiguousarray(getattr(history, name))
+            m.update(f"|{name}:{a.dtype.str}:{a.shape}|".encode())
+            m.update(a.tobytes())
+        fp = m.hexdigest()
+        object.__setattr__(history, "_content_fingerprint", fp)  # a cache, not a field (frozen dataclass)
+    return fp
+
+
+def historical_space_weather(history: SpaceWeatherHistory, *, observed_only: bool = True,
+                             flare_burst_sfu: float | None = FLARE_BURST_SFU) -> HistoricalSpaceWeather:
+    """:class:`HistoricalSpaceWeather` of ``history``, built once per content and settings
+    and shared: the tables (81-day F10.7 means, the 7-element ap history of every 3-hour
+    interval) took ~35-45 ms per construction, once per task before. The instance is read-only
+    after construction (``msis_inputs`` returns new arrays; its tables are made
+    non-writeable), so sharing it between tasks and threads gives the same numbers as a
+    fresh one (tested)."""
+    if not isinstance(history, SpaceWeatherHistory):
+        return HistoricalSpaceWeather(history, observed_only=observed_only, flare_burst_sfu=flare_burst_sfu)
+    key = (history_fingerprint(history), bool(observed_only),
+           None if flare_burst_sfu is None else float(flare_burst_sfu))
+    with _shared_lock:
+        sw = _shared.get(key)
+        if sw is not None:
+            _shared.move_to_end(key)
+            return sw
+    sw = HistoricalSpaceWeather(history, observed_only=observed_only, flare_burst_sfu=flare_burst_sfu)
+    for a in (sw._f107a, sw._f107a_count, sw._f107_prev, sw._usable, sw._usable_cs, sw._ap_table, sw._valid):
+        a.setflags(write=False)
+    with _shared_lock:
+        sw = _shared.setdefault(key, sw)
+        _shared.move_to_end(key)
+        while len(_shared) > _SHARED_MAX:
+            _shared.popitem(last=False)
+    return sw
