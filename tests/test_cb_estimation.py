@@ -424,3 +424,47 @@ def test_coarse_sampling_of_old_pairs_only(excerpt):
     pd_testing.assert_frame_equal(res.pairs[~old], ref.pairs[~old])
     # the coarse C_B of a pair is the same physics on fewer orbits: close to the full one
     np.testing.assert_allclose(res.pairs["cb_m2_per_kg"][old], ref.pairs["cb_m2_per_kg"][old], rtol=0.05)
+
+
+def test_near_circular_pairs_on_12_samples_per_orbit_match_the_dense_rule():
+    """The reduced per-orbit quadrature (12 samples for e < 0.003) against 48 per orbit on
+    real pairs with real space weather: per-pair C_B within 2e-3 (median 3e-4; measured on 27
+    objects' 10,139 near-circular pairs: median 1.6e-4, max 5.2e-3, bench/cb_sampling_convergence.py),
+    the filtered estimate within 3e-4; the pairs take 12 samples per orbit, the dense rule 48."""
+    from dataclasses import replace
+
+    from leonid_core.drag.filtering import estimate_cb
+    from leonid_core.elements.history import parse_history_file
+    from leonid_core.spaceweather.celestrak_format import load_space_weather
+    from leonid_core.spaceweather.history import HistoricalSpaceWeather
+
+    df, _ = parse_history_file(DATA / "43155_excerpt.tle", "3le")
+    sw = HistoricalSpaceWeather(load_space_weather(DATA / "SW-All_2022-11_2024-10.csv"))
+    cfg = CbPairConfig()
+    assert cfg.samples_per_orbit_near_circular == 12 and cfg.near_circular_ecc == 0.003
+    dense = replace(cfg, samples_per_orbit=48, samples_per_orbit_near_circular=48)
+    a = instantaneous_cb_from_frame(df, sw)
+    b = instantaneous_cb_from_frame(df, sw, config=dense)
+    ok = (a.pairs["reject_reason"] == "").to_numpy()
+    assert ok.sum() >= 80 and (a.sets["e"] < 0.003).all()
+    assert (a.pairs["n_samples"][ok] % 12 == 0).all()
+    np.testing.assert_array_equal(b.pairs["n_samples"][ok], 4 * a.pairs["n_samples"][ok])
+    rel = np.abs(a.pairs["cb_m2_per_kg"][ok].to_numpy() / b.pairs["cb_m2_per_kg"][ok].to_numpy() - 1.0)
+    assert np.median(rel) < 3e-4 and rel.max() < 2e-3, (np.median(rel), rel.max())
+    for lookback in (30.0, 365.0):
+        ea, eb = estimate_cb(a, lookback_days=lookback), estimate_cb(b, lookback_days=lookback)
+        assert abs(ea.cb_m2_per_kg / eb.cb_m2_per_kg - 1.0) < 3e-4
+
+
+def test_eccentric_pairs_keep_the_full_samples_per_orbit():
+    # e = 0.02 (perigee peak): 24 per orbit; the same pairs with a circular-orbit bound above 0.02 take 12
+    from dataclasses import replace
+
+    l1, l2 = _fitted_tles(0.02, (0.5, 2.0), ecc=0.02, n_rev_day=15.5)
+    cfg = CbPairConfig()
+    res = instantaneous_cb(l1, l2, ConstantSpaceWeather(), density_model=_exp_density)
+    low = instantaneous_cb(l1, l2, ConstantSpaceWeather(), density_model=_exp_density,
+                           config=replace(cfg, near_circular_ecc=0.05))
+    n_orb = res.pairs["n_samples"].to_numpy() / cfg.samples_per_orbit
+    assert np.all(n_orb == np.round(n_orb)) and np.all(n_orb >= 1)
+    np.testing.assert_array_equal(low.pairs["n_samples"].to_numpy(), n_orb * cfg.samples_per_orbit_near_circular)

@@ -12,6 +12,16 @@ class CbPairConfig:
     (the rules are in that module's docstring)."""
 
     samples_per_orbit: int = 24
+    #: samples per orbit for pairs whose first element set has mean eccentricity below
+    #: ``near_circular_ecc``: the density along a near-circular orbit is smooth (no perigee
+    #: peak), and 12 samples give the same C_B estimates as 48 to within the floor that 24
+    #: already has (bench/cb_sampling_convergence.py: historical C_B estimate median 3.5e-5,
+    #: 24 per orbit 4.7e-5, on 27 real objects); eccentric pairs keep ``samples_per_orbit``
+    #: (with 12 their p99 pair error grew to 4.7e-3 from 5.9e-4). Set it equal to
+    #: ``samples_per_orbit`` for one rule for all.
+    samples_per_orbit_near_circular: int = 12
+    #: eccentricity bound of that rule (the propagator's 12-node periodic quadrature uses the same)
+    near_circular_ecc: float = 0.003
     max_orbits_per_pair: int = 24
     #: orbits per pair for pairs ending before ``coarse_before_mjd`` (instantaneous_cb)
     coarse_orbits_per_pair: int = 4

@@ -44,7 +44,10 @@ Two estimates live here (the noisy trace is cleaned and reduced to one number by
      enough for the day/night and perigee structure; trapezoid sums of a smooth periodic
      function converge fast: against 48 per orbit, the cold 30-object historical backtest
      moved by a median 0.013 d per prediction at 1.41x less CPU, bench/cost_per_object.py)
-     per orbit; every orbit in the interval up to
+     per orbit, ``samples_per_orbit_near_circular`` (12) when the first set's mean
+     eccentricity is below ``near_circular_ecc`` (0.003; a smooth integrand without a perigee
+     peak: the C_B estimates stay within the floor 24 samples have against 48,
+     bench/cb_sampling_convergence.py); every orbit in the interval up to
      ``max_orbits_per_pair`` (24), beyond that 24 whole orbits evenly spread over the
      interval (stratified sampling: caps the cost at 576 samples per pair while still
      sampling every ~7 h of a weekly gap, finer than the daily F10.7 and comparable to
@@ -155,22 +158,27 @@ class InstantaneousCb:
 # --------------------------------------------------------------------------- pair physics
 
 
-def _sample_offsets_days(dt_days: np.ndarray, period_days: np.ndarray, config: CbPairConfig, cap=None):
+def _sample_offsets_days(dt_days: np.ndarray, period_days: np.ndarray, config: CbPairConfig, cap=None,
+                         ecc: np.ndarray | None = None):
     """Per pair: sample time offsets from t1 [days].
 
-    Whole orbits of length P with ``samples_per_orbit`` mid-point samples each; orbit
-    starts evenly spread over [0, dt - P]; number of orbits = clip(floor(dt/P), 1, cap)
-    (``cap``: per pair, default ``config.max_orbits_per_pair``).
+    Whole orbits of length P with ``samples_per_orbit`` mid-point samples each
+    (``samples_per_orbit_near_circular`` where the pair's eccentricity ``ecc`` is below
+    ``near_circular_ecc``; ``ecc`` None: ``samples_per_orbit`` everywhere); orbit starts evenly
+    spread over [0, dt - P]; number of orbits = clip(floor(dt/P), 1, cap) (``cap``: per pair,
+    default ``config.max_orbits_per_pair``).
     With floor(dt/P) <= cap the orbits tile the interval (up to < 1 orbit of overlap).
     """
-    m = config.samples_per_orbit
     cap = config.max_orbits_per_pair if cap is None else cap
     n_orb = np.clip(np.floor(dt_days / period_days), 1, cap).astype(int)
-    frac = (np.arange(m) + 0.5) / m
+    m = np.full(len(dt_days), config.samples_per_orbit, dtype=int)
+    if ecc is not None:
+        m[np.asarray(ecc, float) < config.near_circular_ecc] = config.samples_per_orbit_near_circular
+    fracs = {k: (np.arange(k) + 0.5) / k for k in np.unique(m)}
     offsets = []
-    for dt, p, nb in zip(dt_days, period_days, n_orb):
+    for dt, p, nb, k in zip(dt_days, period_days, n_orb, m):
         starts = np.linspace(0.0, max(dt - p, 0.0), nb) if nb > 1 else np.array([max(dt - p, 0.0) / 2.0])
-        offsets.append((starts[:, None] + frac[None, :] * p).ravel())
+        offsets.append((starts[:, None] + fracs[k][None, :] * p).ravel())
     return offsets
 
 
@@ -406,7 +414,7 @@ def _pair_chunk(table, sats, i1, i2, space_weather, config, density_model, zero_
     dt = t2 - t1
     a1, a2 = a_km[i1], a_km[i2]
     period_days = 2.0 * np.pi * np.sqrt(a1**3 / mu) / SECONDS_PER_DAY
-    offsets = _sample_offsets_days(dt, period_days, config, cap)
+    offsets = _sample_offsets_days(dt, period_days, config, cap, table["e"].to_numpy()[i1])
     npair = i1.size
     sizes = np.array([o.size for o in offsets])
     pair_of = np.repeat(np.arange(npair), sizes)
