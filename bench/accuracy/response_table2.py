@@ -24,8 +24,9 @@ solar-cycle forecast, the C_B as known at the start). Variants / methods: ``resp
 objects), ``power-kfold`` (the power law's 5-fold betas of correction_fit.json),
 ``power-refit-kfold`` / ``power-refit-time`` (the power law's beta of response_fit.json: the same
 folds and set-ups as kappa), ``seed``.
-Writes ``table2_oos_<tag>_<scenario>_<d>.parquet`` (read by table2_collect.py) and a log line per
-sweep; ``--part i/n`` runs every n-th object only (2 processes on 2 cores), ``merge`` joins them.
+Writes ``table2_oos_<tag>_<scenario>_<d>.parquet`` (read by table2_collect.py), for perfect /
+historical ``grid_<tag>_<scenario>.parquet`` (each object's crossing epoch at every grid scale) and a
+log line per sweep; ``--part i/n`` runs every n-th object only (2 processes on 2 cores), ``merge`` joins them.
 """
 
 from __future__ import annotations
@@ -130,6 +131,7 @@ def sweep(args) -> None:
         for scenario in args.scenarios.split(","):
             t0, cpu0 = time.perf_counter(), time.process_time()
             preds = {d: [] for d in SWEEP[scenario]}
+            grids = []
             excluded = []
             for nid, c in corr.items():
                 try:
@@ -138,6 +140,10 @@ def sweep(args) -> None:
                             preds[d].append(p)
                     else:
                         t, cb, cmjd = grid_crossings(setups[nid], scenario, c)
+                        grids.append(pd.DataFrame({"norad_id": nid, "scale": table2_oos.GRID, "crossing_mjd": t,
+                                                   "censor_mjd": cmjd, "cb_m2_per_kg": cb.cb_m2_per_kg,
+                                                   "start_mjd": setups[nid].start_mjd,
+                                                   "truth_mjd": setups[nid].truth_mjd}))
                         for d in SWEEP[scenario]:
                             preds[d].append(cases_from_grid(setups[nid], scenario, d, t, cb, cmjd))
                 except ObjectExcluded as exc:
@@ -145,6 +151,8 @@ def sweep(args) -> None:
             lines = [f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} {tag} {scenario} part {args.part}: "
                      f"{len(corr) - len(excluded)} objects, {len(excluded)} excluded {excluded} "
                      f"[{time.perf_counter() - t0:.0f} s wall, {time.process_time() - cpu0:.0f} s CPU]"]
+            if grids:  # the scale grid's crossings: any per-object constant C_B factor is read off them
+                pd.concat(grids, ignore_index=True).to_parquet(dest / f"grid_{tag}_{scenario}.parquet")
             for d, lst in preds.items():
                 if lst:
                     pr = pd.concat(lst, ignore_index=True)
@@ -159,6 +167,11 @@ def sweep(args) -> None:
 
 def merge(args) -> None:
     dirs = [Path(d) for d in args.dirs.split(",")]
+    for name in sorted({f.name for d in dirs for f in d.glob("grid_*.parquet")}):
+        parts = [pd.read_parquet(d / name) for d in dirs if (d / name).exists()]
+        if len(parts) != len(dirs):
+            raise SystemExit(f"{name}: in {len(parts)} of {len(dirs)} parts")
+        pd.concat(parts, ignore_index=True).sort_values(["norad_id", "scale"], kind="stable").to_parquet(Path(args.out) / name)
     names = sorted({f.name for d in dirs for f in d.glob("table2_oos_*.parquet")})
     for name in names:
         parts = [pd.read_parquet(d / name) for d in dirs if (d / name).exists()]

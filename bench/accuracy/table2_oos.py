@@ -68,13 +68,17 @@ def grid_crossings(setup, scenario, correction):
     return t, cb, float(np.nanmax(res.final_mjd))
 
 
-def cases_from_grid(setup, scenario, d, t_grid, cb, censor_mjd) -> pd.DataFrame:
+def cases_from_grid(setup, scenario, d, t_grid, cb, censor_mjd, grid=None) -> pd.DataFrame:
+    """The backtest's Sobol cases of d read off one object's grid crossings ``t_grid`` (MJD at the
+    scales ``grid``, default :data:`GRID`). A per-object constant factor m on C_B is the same as
+    the grid ``GRID / m`` (the drag scales rho * C_B, so T(s) at C_B m is T(s m) at C_B)."""
     cases = sample_cases(setup.norad_id, scenario, N_CASES, d)
     s = np.asarray(cases.scale, float)
+    grid = GRID if grid is None else np.asarray(grid, float)
     ok = np.isfinite(t_grid)
     if ok.sum() < 4:
         raise ObjectExcluded(setup.norad_id, "scale grid: fewer than 4 crossings")
-    lg, life = np.log(GRID[ok]), np.log(t_grid[ok] - setup.start_mjd)
+    lg, life = np.log(grid[ok]), np.log(t_grid[ok] - setup.start_mjd)
     pred = setup.start_mjd + np.exp(PchipInterpolator(lg, life, extrapolate=False)(np.log(s)))
     # scales below the smallest grid scale that crossed: censored (no crossing observed there)
     cens = ~np.isfinite(pred)
