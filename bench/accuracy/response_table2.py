@@ -23,7 +23,8 @@ solar-cycle forecast, the C_B as known at the start). Variants / methods: ``resp
 (kappa fitted without the object), ``response-time`` (the by-time fold's kappa on its test
 objects), ``power-kfold`` (the power law's 5-fold betas of correction_fit.json),
 ``power-refit-kfold`` / ``power-refit-time`` (the power law's beta of response_fit.json: the same
-folds and set-ups as kappa), ``seed``.
+folds and set-ups as kappa), ``seed``; ``power-refit-time-train`` / ``response-time-train``: the
+by-time coefficient on the fold's training objects (for corrections learned on them, hist_variants.py).
 Writes ``table2_oos_<tag>_<scenario>_<d>.parquet`` (read by table2_collect.py), for perfect /
 historical ``grid_<tag>_<scenario>.parquet`` (each object's crossing epoch at every grid scale) and a
 log line per sweep; ``--part i/n`` runs every n-th object only (2 processes on 2 cores), ``merge`` joins them.
@@ -51,7 +52,8 @@ from leonid_core.drag.response_correction import ResponseDensityCorrection  # no
 from leonid_core.drag.solar_correction import SolarDensityCorrection  # noqa: E402
 
 TAGS = {"response-kfold": "response-kfold", "response-time": "response-time", "power-kfold": "solar-kfold",
-        "power-refit-kfold": "power-refit-kfold", "power-refit-time": "power-refit-time", "seed": "seed"}
+        "power-refit-kfold": "power-refit-kfold", "power-refit-time": "power-refit-time", "seed": "seed",
+        "power-refit-time-train": "power-refit-time-train", "response-time-train": "response-time-train"}
 
 
 def fit(out: Path) -> dict:
@@ -111,6 +113,12 @@ def corrections(method: str, setups: dict, out: Path, fit_path: Path | None) -> 
         return {nid: ResponseDensityCorrection(k[nid]) for nid in setups if nid in k}
     if method == "response-time":
         return {nid: ResponseDensityCorrection(r["S"]["coef_time"]) for nid in setups if nid in set(r["time_test_ids"])}
+    # the by-time fold's coefficient on its TRAINING objects: what a correction learned on them sees there
+    if method == "power-refit-time-train":
+        c = SolarDensityCorrection.from_coefficients((r["F81"]["coef_time"], 0, 0, 0, 0))
+        return {nid: c for nid in setups if nid not in set(r["time_test_ids"])}
+    if method == "response-time-train":
+        return {nid: ResponseDensityCorrection(r["S"]["coef_time"]) for nid in setups if nid not in set(r["time_test_ids"])}
     raise SystemExit(f"unknown method {method!r}")
 
 
@@ -124,10 +132,12 @@ def sweep(args) -> None:
     if args.predictive_d:
         SWEEP["predictive"] = [float(v) for v in args.predictive_d.split(",")]
     table2_oos.SOLAR_FORECAST = args.solar_forecast
+    table2_oos.LOOKBACK_DAYS = float(args.lookback_days)
+    suffix = "" if args.lookback_days == 30.0 else f"-L{args.lookback_days:g}"
     log = open(out / "response_table2.log", "a")
     for method in args.methods.split(","):
         corr = corrections(method, setups, Path(args.fit_dir or args.out), args.fit)
-        tag = TAGS[method]
+        tag = TAGS[method] + suffix
         for scenario in args.scenarios.split(","):
             t0, cpu0 = time.perf_counter(), time.process_time()
             preds = {d: [] for d in SWEEP[scenario]}
@@ -199,6 +209,8 @@ def main(argv=None) -> int:
     s.add_argument("--cases", type=int, default=20, help="predictive dispersed cases (+ the nominal)")
     s.add_argument("--solar-forecast", default="default")
     s.add_argument("--part", default="0/1")
+    s.add_argument("--lookback-days", type=float, default=30.0,
+                   help="C_B window before the start (historical / predictive); tags get -L<days> if not 30")
     m = sub.add_parser("merge")
     m.add_argument("--dirs", required=True)
     m.add_argument("--out", required=True)

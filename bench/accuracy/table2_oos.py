@@ -54,11 +54,13 @@ SWEEP = {"perfect": [0.0, 0.02, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15, 0.2],
          "predictive": [0.1, 0.25, 0.4]}
 N_CASES = 20
 GRID = np.exp(np.linspace(np.log(1 / 1.65), np.log(1.65), 21))  # covers d <= 0.6
+#: the C_B window before the start [days] of the historical / predictive scenarios (the backtest's 30)
+LOOKBACK_DAYS = 30.0
 
 
 def grid_crossings(setup, scenario, correction):
     """Crossing epochs (MJD; NaN censored) of the scale grid, the C_B used and the censor epoch."""
-    cb = cb_for_scenario(setup, scenario, 30.0, correction, observed_sw() if correction else None)
+    cb = cb_for_scenario(setup, scenario, LOOKBACK_DAYS, correction, observed_sw() if correction else None)
     from leonid_core.spaceweather.history import HistoricalSpaceWeather
 
     res = propagate(setup.elements, setup.start_mjd, cb.cb_m2_per_kg, HistoricalSpaceWeather(history()),
@@ -112,7 +114,7 @@ def predictive_sweep(setup, correction, ds, n_cases):
     except ValueError as exc:
         raise ObjectExcluded(setup.norad_id, str(exc)) from None
     known = known_at_start_source(history(), sw, setup.start_mjd)
-    cb = cb_for_scenario(setup, "predictive", 30.0, correction, observed_sw() if correction else None,
+    cb = cb_for_scenario(setup, "predictive", LOOKBACK_DAYS, correction, observed_sw() if correction else None,
                          known_at_start=known)
     n = cases[0].n_cases
     # trajectory j * n + i is case i of d_j: its k is flux_k[i] of sw (the case index), its scale d_j's
