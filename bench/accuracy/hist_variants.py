@@ -127,6 +127,9 @@ def diagnose(args) -> None:
         ft.to_csv(out / f"objects_{tag}.csv")
         lines.append(f"## {tag}, d {100 * d:g} %: {len(ft)} objects, median CRPS {ft['crps_pct'].median():.2f} %, "
                      f"median error {ft['error_days'].median():+.1f} d (nominal), CvM {summ['cvm']:.3f}")
+        boot = np.median(ft["crps_pct"].to_numpy()[np.random.default_rng(0).integers(0, len(ft), (4000, len(ft)))], 1)
+        lines.append(f"bootstrap over objects (4000 resamples): median CRPS SE {boot.std():.2f} points, 5-95 % "
+                     f"{np.percentile(boot, 5):.2f}-{np.percentile(boot, 95):.2f} %")
         lines.append(f"median ln s* {np.nanmedian(ft['ln_s_needed']):+.3f}, MAD-scale "
                      f"{1.4826 * np.nanmedian(np.abs(ft['ln_s_needed'] - np.nanmedian(ft['ln_s_needed']))):.3f}")
         lines.append("| feature | Pearson r (ln life ratio) | Spearman | Spearman with CRPS % | "
@@ -154,6 +157,16 @@ def diagnose(args) -> None:
         lines.append(f"objects whose truth lies outside the grid's crossings (ln s* undefined): "
                      f"{int(ft['ln_s_needed'].isna().sum())}")
         lines.append("")
+    tags = args.tags.split(",")
+    if "power-refit-kfold" in tags and "response-kfold" in tags:  # paired: the same resampled objects
+        a = pd.read_csv(out / "objects_power-refit-kfold.csv", index_col=0)
+        b = pd.read_csv(out / "objects_response-kfold.csv", index_col=0).loc[a.index]
+        idx = np.random.default_rng(0).integers(0, len(a), (4000, len(a)))
+        dm = np.median(b["crps_pct"].to_numpy()[idx], 1) - np.median(a["crps_pct"].to_numpy()[idx], 1)
+        dl = b["ln_s_needed"] - a["ln_s_needed"]
+        lines.append(f"response minus power law (paired bootstrap): median CRPS {b['crps_pct'].median() - a['crps_pct'].median():+.2f} "
+                     f"points, SE {dm.std():.2f}, 5-95 % {np.percentile(dm, 5):+.2f}..{np.percentile(dm, 95):+.2f}; "
+                     f"per-object ln s* difference median {dl.median():+.3f}, standard deviation {dl.std():.3f}")
     text = "\n".join(lines)
     print(text)
     (out / "diagnose.md").write_text(text + "\n")
