@@ -61,6 +61,25 @@ def test_factor_limits_and_clipping():
         c.factor(EPOCH, [np.nan])
 
 
+def test_factor_without_seasonal_terms_is_the_full_design_bit_for_bit():
+    """The fast path (no seasonal terms: only -beta ln(F81/F_ref)) against the dot product with
+    the full design of design_terms, on every broadcast the propagator and the pairs use."""
+    from leonid_core.drag.solar_correction import design_terms
+
+    rng = np.random.default_rng(7)
+    for c in (SolarDensityCorrection(), SolarDensityCorrection.from_coefficients((0.5, 0, 0, 0, 0))):
+        assert not any(c.coefficients[1:])
+        for shape in ((1,), (21,), (2, 21), (400,)):
+            f = rng.uniform(40.0, 320.0, shape)  # across both clip limits
+            t = rng.uniform(36000.0, 62000.0, shape)
+            full = np.exp(design_terms(t, f, c) @ np.asarray(c.coefficients))
+            np.testing.assert_array_equal(c.factor(t, f), full)
+        assert c.factor(np.array([EPOCH, EPOCH + 1.0]), 150.0).shape == (2,)
+        assert c.factor(EPOCH, np.array([100.0, 200.0])).shape == (2,)
+    seasonal = SolarDensityCorrection.from_coefficients((0.88, 0.02, 0, 0, 0))  # takes the full design
+    assert seasonal.factor(51544.5, 150.0) == pytest.approx(np.exp(0.02), rel=1e-14)
+
+
 def test_constant_activity_correction_equals_scaled_cb():
     """Constant drivers: rho x f is the same drag as C_B x f (drag is linear in rho C_B)."""
     el = MeanElements.from_perigee_apogee(420.0, 440.0, 51.6)

@@ -138,7 +138,18 @@ class SolarDensityCorrection:
                 f"{a2:+.3f} cos 2wd {b2:+.3f} sin 2wd), F81 clipped to [{self.f_min_sfu:g}, {self.f_max_sfu:g}] sfu")
 
     def log_factor(self, t_mjd, f107a_sfu) -> np.ndarray:
-        """ln of the density multiplier at UTC MJD ``t_mjd`` for 81-day mean F10.7 [sfu]."""
+        """ln of the density multiplier at UTC MJD ``t_mjd`` for 81-day mean F10.7 [sfu].
+
+        Without seasonal terms (the default: all four zero) only the F81 term is formed, the
+        same number as the dot product with the full design (the zero terms add exact zeros;
+        tested bit for bit): the propagator calls this twice per step, and the four harmonics
+        were most of the call's cost."""
+        if not any(self.coefficients[1:]):
+            f = np.asarray(f107a_sfu, dtype=float)
+            if not np.all(np.isfinite(f)):
+                raise ValueError("density correction: non-finite 81-day mean F10.7 in the drivers")
+            f, _ = np.broadcast_arrays(f, np.asarray(t_mjd, dtype=float))
+            return -np.log(np.clip(f, self.f_min_sfu, self.f_max_sfu) / self.f_ref_sfu) * self.beta
         return design_terms(t_mjd, f107a_sfu, self) @ np.asarray(self.coefficients)
 
     def factor(self, t_mjd, f107a_sfu) -> np.ndarray:
