@@ -260,7 +260,45 @@ def test_never_reads_the_observations_after_the_start(hist, may2010):
     for c in range(3):
         np.testing.assert_array_equal(a.f107_curve(t, np.full(t.shape, c)), b.f107_curve(t, np.full(t.shape, c)))
     np.testing.assert_array_equal(a.msis_inputs(t).ap, b.msis_inputs(t).ap)
+    for c in range(3):  # the seam's observed window and daily persistence too
+        ia, ib = a.msis_inputs(t, np.full(t.shape, c)), b.msis_inputs(t, np.full(t.shape, c))
+        np.testing.assert_array_equal(ia.f107a, ib.f107a)
+        np.testing.assert_array_equal(ia.f107, ib.f107)
     assert a.climatology.built_through_mjd <= T0
+
+
+def test_observed_window_seam(hist, may2010):
+    """f107a is NRLMSISE-00's centred 81-day mean: for 40 days part of its window is observed
+    (those days exactly, the level for the rest); the previous day's flux is observed on the first
+    day and its departure from the level decays over DAILY_PERSISTENCE_DAYS; from 41 days on the
+    inputs are the level's, as with seam="level"."""
+    k = np.array([-1.5, 0.0, 2.0])
+    src = ForecastSpaceWeather(hist, may2010, T0, k)
+    lvl = ForecastSpaceWeather(hist, may2010, T0, k, seam="level")
+    assert src.seam == forecast.DEFAULT_SEAM == "observed-window"
+    i = int(T0 - hist.mjd0)  # first day not observed at T0 (T0 is 00:00 UTC)
+    f = hist.f107_obs
+    for j in (0, 1, 7, 20, 39, 40):
+        t = np.full(k.size, T0 + j)  # a grid node: day i + j exactly
+        n_obs = 40 - j
+        want = (f[i + j - 40:i].sum() + (81 - n_obs) * src.f107_curve(t, np.arange(k.size))) / 81
+        np.testing.assert_allclose(src.msis_inputs(t, np.arange(k.size)).f107a, want, rtol=1e-9)
+    far = T0 + np.array([41.0, 45.3, 400.0, 3000.0])
+    for c in range(k.size):
+        cc = np.full(far.shape, c)
+        np.testing.assert_allclose(src.msis_inputs(far, cc).f107a, lvl.msis_inputs(far, cc).f107a, rtol=1e-12)
+    # the previous day's flux: observed exactly on the first day, for every case
+    first = src.msis_inputs(np.full(k.size, T0 + 0.3), np.arange(k.size)).f107
+    np.testing.assert_allclose(first, f[i - 1], atol=1e-6)
+    gap = f[i - 1] - src.f107_curve(np.array([T0]))[0]
+    t = T0 + 1.0 + np.array([0.0, 5.0, 10.0])
+    extra = src.msis_inputs(t).f107 - lvl.msis_inputs(t).f107
+    np.testing.assert_allclose(extra, gap * np.exp(-(t - T0 - 1.0) / forecast.DAILY_PERSISTENCE_DAYS), rtol=1e-6,
+                               atol=1e-9)
+    late = T0 + 200.0
+    assert abs(src.msis_inputs(np.array([late])).f107[0] - lvl.msis_inputs(np.array([late])).f107[0]) < 1e-9 + abs(gap) * 1e-15
+    with pytest.raises(ValueError, match="unknown seam"):
+        ForecastSpaceWeather(hist, may2010, T0, k, seam="centred")
 
 
 def test_refuses_future_or_stale_issues_and_stale_observations(hist, may2010):
@@ -306,7 +344,7 @@ def test_beyond_the_issue_climatology_and_ap(hist, may2010):
 
 
 def test_floor_and_previous_day_flux(hist, may2010):
-    src = ForecastSpaceWeather(hist, may2010, T0, np.array([-20.0, 0.0]))
+    src = ForecastSpaceWeather(hist, may2010, T0, np.array([-20.0, 0.0]), seam="level")
     t = T0 + np.linspace(0, 20000, 300)
     low = src.f107_curve(t, np.zeros(t.shape, int))
     assert np.all(low >= 60.0) and np.any(low == 60.0)

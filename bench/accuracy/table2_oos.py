@@ -110,7 +110,7 @@ def predictive_sweep(setup, correction, ds, n_cases):
         assert np.array_equal(c.flux_k, cases[0].flux_k)
     try:
         sw = scenario_space_weather("predictive", history(), setup.start_mjd, cases[0].flux_k, default_archive(),
-                                    SOLAR_FORECAST, FLUCTUATIONS)
+                                    SOLAR_FORECAST, FLUCTUATIONS, SEAM)
     except ValueError as exc:
         raise ObjectExcluded(setup.norad_id, str(exc)) from None
     known = known_at_start_source(history(), sw, setup.start_mjd)
@@ -186,6 +186,7 @@ def run_method(setups, method, coef_for, scenarios, out, log, tag):
 args_cases = None
 SOLAR_FORECAST = "default"
 FLUCTUATIONS = "none"
+SEAM = None  # the forecast's join to the last observed days (None: solar_forecast.DEFAULT_SEAM)
 
 
 def check(setups, n, log):
@@ -216,11 +217,14 @@ def main(argv=None) -> int:
     ap.add_argument("--predictive-d", default=None, help="comma list of d for the predictive scenario")
     ap.add_argument("--solar-forecast", default="default", help="predictive scenario's solar-cycle forecast")
     ap.add_argument("--fluctuations", default="none", help="predictive driver fluctuations: bootstrap | none")
+    ap.add_argument("--seam", default=None, choices=("observed-window", "level"),
+                    help="the predictive forecast's join to the last observed days (default: the library's)")
     args = ap.parse_args(argv)
     args_cases = args.predictive_cases
-    global SOLAR_FORECAST, FLUCTUATIONS
+    global SOLAR_FORECAST, FLUCTUATIONS, SEAM
     SOLAR_FORECAST = args.solar_forecast
     FLUCTUATIONS = args.fluctuations
+    SEAM = args.seam
     if args.predictive_d:
         SWEEP["predictive"] = [float(x) for x in args.predictive_d.split(",")]
     out = Path(args.out)

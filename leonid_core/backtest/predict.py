@@ -141,12 +141,13 @@ def run_cases(
 
 
 def scenario_space_weather(scenario: str, history, start_mjd: float, flux_k: np.ndarray, archive=None,
-                           solar_forecast: str = "default", fluctuations: str = "none"):
+                           solar_forecast: str = "default", fluctuations: str = "none", seam: str | None = None):
     """Known (observed) space weather for perfect/historical; for predictive the solar-cycle
     forecast of method ``solar_forecast`` (:mod:`leonid_core.spaceweather.forecast_methods`:
     msfc, anchored, default) made from the MSFC issues published and the observations made
     by ``start_mjd`` only, with the driver ``fluctuations`` of
-    :mod:`leonid_core.spaceweather.fluctuations` (``bootstrap``, or ``none``: the smooth forecast)."""
+    :mod:`leonid_core.spaceweather.fluctuations` (``bootstrap``, or ``none``: the smooth forecast)
+    and the ``seam`` of :mod:`leonid_core.spaceweather.solar_forecast` (None: its default)."""
     from leonid_core.spaceweather.history import historical_space_weather
 
     if scenario in ("perfect", "historical"):
@@ -157,7 +158,8 @@ def scenario_space_weather(scenario: str, history, start_mjd: float, flux_k: np.
         try:
             from leonid_core.spaceweather.fluctuations import with_fluctuations
 
-            sw = contemporary_source(method, start_mjd, flux_k=flux_k, archive=archive, history=history)
+            kw = {} if seam is None else {"seam": seam}
+            sw = contemporary_source(method, start_mjd, flux_k=flux_k, archive=archive, history=history, **kw)
             return with_fluctuations(sw, history, fluctuations)
         except ValueError as exc:  # no issue published yet (before 1999-03), stale, gaps
             raise ValueError(f"no contemporary {method} solar-cycle forecast at {mjd_to_iso(start_mjd)[:10]}: "

@@ -14,7 +14,10 @@ forecaster knew them at the start:
   eight 3-hourly ap); a day without a usable observed row stays a gap (never filled);
 * every later day -- the start day itself, any gap after the last observed day, and the 41
   days the centred window needs beyond the start -- takes the forecast's nominal (case 0)
-  values: daily F10.7 = the forecast F10.7 level, every 3-hourly ap of the day = the forecast
+  values: daily F10.7 = the forecast F10.7 level (its ``f107_curve`` where the source has one:
+  with the ``observed-window`` seam of :mod:`leonid_core.spaceweather.solar_forecast` its f107a
+  already mixes in the observed days of the centred window, which the recomputed 81-day mean
+  below counts itself; otherwise its f107a), every 3-hourly ap of the day = the forecast
   Ap, both evaluated at the day's midpoint (or at the start when that is later); 3-hour
   intervals of the start day that ended by the start keep their observed ap;
 * NRLMSISE-00's inputs are then formed by the very same rules as from an observed record
@@ -59,10 +62,10 @@ def known_at_start_history(history: SpaceWeatherHistory, forecast, start_mjd: fl
     later = np.arange(n) >= n_known
     # forecast at each later day's midpoint (at the start when the midpoint precedes it)
     t_day = np.maximum(day_mjd[later] + 0.5, t0)
-    fd = forecast.msis_inputs(t_day)
+    level = getattr(forecast, "f107_curve", None)
     f107 = np.empty(n)
     f107[:n_known] = h.f107_obs[:n_known]
-    f107[later] = np.asarray(fd.f107a, float)
+    f107[later] = np.asarray(level(t_day) if level is not None else forecast.msis_inputs(t_day).f107a, float)
     ap3 = np.empty((n, 8))
     ap3[:n_known] = h.ap_3h[:n_known]
     # 3-hourly: forecast Ap at each interval's midpoint, observed for intervals of the start

@@ -48,10 +48,30 @@ The F10.7 model, in sfu (t in UTC MJD, t_obs = end of the last observed day):
    lowest observed 81-day average since 1957, 65.8 sfu; only unphysical low
    tails of dispersed cases are affected).
 
-MSIS inputs: ``f107a`` = the case value at t (the forecast is already smoother
-than an 81-day average); ``f107`` (the previous day's daily flux) = the case
-value at max(t - 1 d, t_start), because daily variability is unpredictable at
-these leads and the expected daily value is the smoothed level.
+MSIS inputs, with ``seam`` (how the forecast joins the last observed days):
+
+* ``seam="level"`` (the original join): ``f107a`` = the case value at t (the forecast is
+  already smoother than an 81-day average); ``f107`` (the previous day's daily flux) = the
+  case value at max(t - 1 d, t_start), because daily variability is unpredictable at these
+  leads and the expected daily value is the smoothed level.
+* ``seam="observed-window"`` (default, :data:`DEFAULT_SEAM`): NRLMSISE-00's ``f107a`` is the
+  81-day mean CENTRED on the day, so for the first 40 days after the last observed day part of
+  its window has already been observed. With D = the day of t, n_o the observed (valid) days of
+  D-40..D+40 up to the last observed day, their sum Sigma_o, and n_f the days after it:
+  f107a = (Sigma_o + n_f * level(t)) / (n_o + n_f); a case's dispersion enters with the weight
+  n_f / (n_o + n_f), which grows from 41/81 at the seam to 1 after 40 days (from there on
+  identical to ``level``). The daily ``f107`` of the previous day is observed exactly for the
+  first day and persists after it: f107 = level(t - 1 d) + (F_last - level(t_start)) *
+  exp(-max(t - t_obs - 1 d, 0) / ``DAILY_PERSISTENCE_DAYS``) (F_last = the last observed
+  daily flux, flare rule applied). Why: the join's A_obs is a TRAILING mean, the estimate of
+  the centred mean 40 days before t_obs, so the ``level`` seam lags by 40 days in a rising or
+  falling phase, while the days that are known are exactly known. Scored on the nominal
+  drivers against the observed record (``python bench/forecast_seam.py --method msfc``,
+  2026-12-21, start dates every 14 days 1999-06..2025-02, 667 dates): RMSE of f107a at 0-10 /
+  10-30 / 30-60 days of lead 9.24 / 10.98 / 13.07 sfu (``level``) -> 7.68 / 9.89 / 12.96
+  (``observed-window``), unchanged beyond 60 days, bias unchanged (-0.3 .. -1.2 sfu); the
+  daily f107 at 0-10 days 21.3 -> 16.5 sfu (5-day persistence; in a prototype 2 d gave 18.8,
+  10 d 16.4 but worse at 10-30 days, 27 d 17.2). Ap is not changed by the seam.
 
 Ap: the issue's 50 % Ap curve (PCHIP of the monthly values), joined from the
 observed 81-day mean daily Ap at t_obs with the same exponential relaxation
@@ -93,6 +113,12 @@ from leonid_core.spaceweather.history import MIN_F107A_DAYS
 from leonid_core.timeutil import datetime64_to_mjd, mjd_to_iso, to_mjd
 
 Z95 = 1.6448536269514722  # standard normal 95th percentile
+SEAMS = ("observed-window", "level")
+DEFAULT_SEAM = "observed-window"
+#: e-folding time [days] of the last observed daily F10.7's departure from the level (``seam``
+#: "observed-window"; module docstring): 5 d, the best of 2 / 5 / 10 / 27 d over 0-30 days of lead.
+DAILY_PERSISTENCE_DAYS = 5.0
+HALF_WINDOW_DAYS = 40  # NRLMSISE-00's f107a: the 81 days D-40 .. D+40
 AP_LONG_TERM = 14.0
 AP_LONG_TERM_FROM_MJD = float(datetime64_to_mjd(np.datetime64("2042-01-01")))
 SIGMA_MODES = ("split", "symmetric")
@@ -122,6 +148,10 @@ class ObservedState:
     smoothed_sfu: np.ndarray
     climatology: SolarClimatology | None
     n_flare_bursts: int = 0  # daily F10.7 > 400 sfu replaced by the previous day (HistoricalSpaceWeather rule)
+    #: the last observed day's MJD (its start) and the daily F10.7 [sfu] of the days
+    #: last_day - 80 .. last_day (flare rule applied; NaN where not observed)
+    last_day_mjd: float = float("nan")
+    recent_f107_sfu: np.ndarray | None = None
 
 
 def observed_state(history, start_mjd: float, max_gap_days: float = 5.0, window_days: int = 81,
@@ -175,6 +205,7 @@ def observed_state(history, start_mjd: float, max_gap_days: float = 5.0, window_
     f = f.copy()
     f[obs] = f_obs
     win = np.arange(lo, last + 1)[obs[lo:last + 1]]
+    recent = np.where(obs[lo:last + 1], f[lo:last + 1], np.nan)
     mm = monthly_means(dates[obs], f_obs)
     months, smoothed = smooth13(mm.months, mm.mean_sfu)
     clim = build_climatology(months, smoothed, built_through_mjd=t_obs) if build_clim else None
@@ -186,6 +217,8 @@ def observed_state(history, start_mjd: float, max_gap_days: float = 5.0, window_
         smoothed_months=months,
         smoothed_sfu=smoothed,
         climatology=clim,
+        last_day_mjd=float(day_end[last] - 1.0),
+        recent_f107_sfu=recent,
     )
 
 
@@ -218,6 +251,7 @@ class ForecastSpaceWeather:
         publication_rule: str = "next-month",
         max_issue_age_days: float | None = 92.0,
         max_step_days: float = 2.0,
+        seam: str = DEFAULT_SEAM,
     ):
         t0 = float(start) if isinstance(start, (float, int, np.floating, np.integer)) else float(to_mjd(start))
         pub = publication_mjd(issue.issue_month, publication_rule)
@@ -234,6 +268,8 @@ class ForecastSpaceWeather:
             )
         if sigma_mode not in SIGMA_MODES:
             raise ValueError(f"unknown sigma_mode {sigma_mode!r}; expected one of {SIGMA_MODES}")
+        if seam not in SEAMS:
+            raise ValueError(f"unknown seam {seam!r}; expected one of {SEAMS}")
         k = np.zeros(1) if flux_k is None else np.atleast_1d(np.asarray(flux_k, dtype=float))
         if k.ndim != 1 or not np.all(np.isfinite(k)):
             raise ValueError("flux_k must be a finite 1-D array (n_cases,)")
@@ -250,6 +286,7 @@ class ForecastSpaceWeather:
         self.start_mjd = t0
         self.flux_k = k
         self.sigma_mode = sigma_mode
+        self.seam = seam
         self.relax_days = float(relax_days)
         self.end_blend_days = float(end_blend_days)
         self.f107_floor_sfu = float(f107_floor_sfu)
@@ -306,8 +343,32 @@ class ForecastSpaceWeather:
         self._sig_plus = sig_p * cond
         self._sig_minus = sig_m * cond
         self._ap = np.maximum(ap, 0.0)
+        if self.seam == "observed-window":
+            self._seam_grids(st, t)
         self.issue_end_mjd = t_e
         self.issue_end_phase = phi_e
+
+    def _seam_grids(self, st: ObservedState, t: np.ndarray) -> None:
+        """The ``observed-window`` seam (module docstring): per grid time the observed part of the
+        centred 81-day window (its weight and mean) and the daily flux's persistence term."""
+        n_seam = min(t.size, 2 * HALF_WINDOW_DAYS + 4)  # beyond: no window day observed, weight 1
+        day = np.floor(t[:n_seam])
+        # window days D-40 .. D+40 as offsets from the oldest recent day (last_day - 80)
+        first = st.last_day_mjd - 2 * HALF_WINDOW_DAYS
+        offs = (day[:, None] - first + np.arange(-HALF_WINDOW_DAYS, HALF_WINDOW_DAYS + 1)[None, :]).astype(int)
+        inside = (offs >= 0) & (offs < st.recent_f107_sfu.size)
+        vals = np.where(inside, st.recent_f107_sfu[np.clip(offs, 0, st.recent_f107_sfu.size - 1)], np.nan)
+        known = np.isfinite(vals)
+        n_f = np.sum(offs >= st.recent_f107_sfu.size, axis=1).astype(float)  # days after the last observed
+        n_o = known.sum(axis=1).astype(float)
+        w = np.ones(t.size)
+        obs_part = np.zeros(t.size)
+        w[:n_seam] = n_f / (n_o + n_f)
+        obs_part[:n_seam] = np.where(known, vals, 0.0).sum(axis=1) / (n_o + n_f)
+        self._fa_weight, self._fa_observed = w, obs_part
+        f_last = float(st.recent_f107_sfu[-1])
+        dt = np.maximum(t - st.t_obs_mjd - 1.0, 0.0)
+        self._f_persist = (f_last - float(self._mean[0])) * np.exp(-dt / DAILY_PERSISTENCE_DAYS)
 
     def _phase_at_issue_end(self, st: ObservedState, clim: SolarClimatology, t_e: float) -> float:
         """Cycle phase (in [0, 1)) at the issue's last month: time since the last minimum / period."""
@@ -365,17 +426,31 @@ class ForecastSpaceWeather:
         return np.maximum(self._interp(self._mean, t) + k * sig, self.f107_floor_sfu)
 
     def f107_curve(self, mjd_utc, case=None) -> np.ndarray:
-        """Case F10.7 level [sfu] (the f107a MSIS input) at times ``mjd_utc``."""
+        """Case F10.7 level [sfu] at times ``mjd_utc`` (the f107a MSIS input with ``seam="level"``;
+        with ``observed-window`` the f107a input mixes it with the observed days of its window)."""
         t = np.asarray(mjd_utc, dtype=float)
         check_coverage(t, self.coverage_mjd, "forecast space weather")
         return self._level(t, self._case_k(case, t.shape))
+
+    def _f107a(self, t: np.ndarray, k: np.ndarray) -> np.ndarray:
+        level = self._level(t, k)
+        if self.seam == "level":
+            return level
+        return np.maximum(self._interp(self._fa_observed, t) + self._interp(self._fa_weight, t) * level,
+                          self.f107_floor_sfu)
+
+    def _f107_prev_day(self, t: np.ndarray, k: np.ndarray) -> np.ndarray:
+        prev = self._level(np.maximum(t - 1.0, self.start_mjd), k)  # the previous day's level
+        if self.seam == "level":
+            return prev
+        return np.maximum(prev + self._interp(self._f_persist, t), self.f107_floor_sfu)
 
     def msis_inputs(self, mjd_utc, case=None) -> MsisInputs:
         t = np.asarray(mjd_utc, dtype=float)
         check_coverage(t, self.coverage_mjd, "forecast space weather")
         k = self._case_k(case, t.shape)
-        f107a = self._level(t, k)
-        f107 = self._level(np.maximum(t - 1.0, self.start_mjd), k)  # the previous day's level
+        f107a = self._f107a(t, k)
+        f107 = self._f107_prev_day(t, k)
         ap = self._interp(self._ap, t)
         shape = f107a.shape
         return MsisInputs(f107=f107, f107a=f107a, ap=np.broadcast_to(ap[..., None], shape + (7,)).copy())
