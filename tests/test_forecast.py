@@ -220,11 +220,15 @@ def test_is_a_space_weather_source_and_batched(hist, may2010):
 
 def test_continuity_at_the_start(hist, may2010):
     k = np.linspace(-3, 3, 7)
-    src = ForecastSpaceWeather(hist, may2010, T0, k)
+    src = ForecastSpaceWeather(hist, may2010, T0, k, seam="level")
     f81, ap81 = trailing_81(hist, T0)
     cases = np.arange(k.size)
     at0 = src.f107_curve(np.full(k.size, T0), cases)
     np.testing.assert_allclose(at0, f81, atol=1e-9)  # every case starts at the observed 81-day mean
+    # the default seam: the level starts at the mean of the last 27 observed days (one rotation)
+    i = int(T0 - hist.mjd0)
+    win = ForecastSpaceWeather(hist, may2010, T0, k)
+    np.testing.assert_allclose(win.f107_curve(np.full(k.size, T0), cases), hist.f107_obs[i - 27:i].mean(), atol=1e-9)
     assert src.msis_inputs(np.array([T0])).ap[0, 0] == pytest.approx(ap81, abs=1e-9)
     # continuous: the nominal moves slowly, the spread opens like sqrt(dt) (conditioned OU process)
     step = src.f107_curve(np.full(k.size, T0 + 0.01), cases) - at0
@@ -284,19 +288,18 @@ def test_observed_window_seam(hist, may2010):
         want = (f[i + j - 40:i].sum() + (81 - n_obs) * src.f107_curve(t, np.arange(k.size))) / 81
         np.testing.assert_allclose(src.msis_inputs(t, np.arange(k.size)).f107a, want, rtol=1e-9)
     far = T0 + np.array([41.0, 45.3, 400.0, 3000.0])
-    for c in range(k.size):
+    for c in range(k.size):  # no window day observed any more: the level, as with seam="level"
         cc = np.full(far.shape, c)
-        np.testing.assert_allclose(src.msis_inputs(far, cc).f107a, lvl.msis_inputs(far, cc).f107a, rtol=1e-12)
+        np.testing.assert_allclose(src.msis_inputs(far, cc).f107a, src.f107_curve(far, cc), rtol=1e-12)
+        np.testing.assert_allclose(lvl.msis_inputs(far, cc).f107a, lvl.f107_curve(far, cc), rtol=1e-12)
     # the previous day's flux: observed exactly on the first day, for every case
     first = src.msis_inputs(np.full(k.size, T0 + 0.3), np.arange(k.size)).f107
     np.testing.assert_allclose(first, f[i - 1], atol=1e-6)
     gap = f[i - 1] - src.f107_curve(np.array([T0]))[0]
-    t = T0 + 1.0 + np.array([0.0, 5.0, 10.0])
-    extra = src.msis_inputs(t).f107 - lvl.msis_inputs(t).f107
+    t = T0 + 1.0 + np.array([0.0, 5.0, 10.0, 200.0])
+    extra = src.msis_inputs(t).f107 - src.f107_curve(t - 1.0)
     np.testing.assert_allclose(extra, gap * np.exp(-(t - T0 - 1.0) / forecast.DAILY_PERSISTENCE_DAYS), rtol=1e-6,
                                atol=1e-9)
-    late = T0 + 200.0
-    assert abs(src.msis_inputs(np.array([late])).f107[0] - lvl.msis_inputs(np.array([late])).f107[0]) < 1e-9 + abs(gap) * 1e-15
     with pytest.raises(ValueError, match="unknown seam"):
         ForecastSpaceWeather(hist, may2010, T0, k, seam="centred")
 

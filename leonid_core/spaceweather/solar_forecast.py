@@ -16,8 +16,9 @@ The F10.7 model, in sfu (t in UTC MJD, t_obs = end of the last observed day):
 
 1. *Issue curve* S(t): the issue's 50 % monthly values placed at mid-month and
    interpolated daily with a PCHIP (monotone piecewise-cubic, C1, no overshoot).
-2. *Join to the observations*: the last observed 81-day average
-   A_obs = mean of the 81 observed daily F10.7 ending at t_obs. The deviation
+2. *Join to the observations*: the last observed level A_obs = the mean of the
+   observed daily F10.7 of the 27 days (``seam="observed-window"``, the default: one solar
+   rotation, see below) or the 81 days (``seam="level"``) ending at t_obs. The deviation
    of the true 81-day level from S is modelled as an Ornstein-Uhlenbeck process
    with relaxation time ``relax_days`` (tau) conditioned on its value
    D0 = A_obs - S(t_obs): conditional mean D0 * exp(-(t - t_obs)/tau), conditional
@@ -25,7 +26,7 @@ The F10.7 model, in sfu (t in UTC MJD, t_obs = end of the last observed day):
    exactly at the observed level and the dispersion grows to the issue's sigma.
    (Flare-burst days, daily F10.7 > 400 sfu, are first replaced by the previous
    day, the rule of :class:`leonid_core.spaceweather.history.HistoricalSpaceWeather`.)
-   Default tau = 180 days, chosen on weekly start dates 1999-05..2024-12 against
+   Default tau = 180 days, chosen (with the 81-day A_obs) on weekly start dates 1999-05..2024-12 against
    the observed centred 81-day F10.7 (CelesTrak SW-All, contemporary issues) (mean RMS over 0-365 day leads: 16.9 sfu at
    tau = 180 d, 17.2 at 90 d, 17.4 at 60 d, 17.9 for a permanent offset; the
    plain issue curve had 14.3 sfu RMS at lead 0 against 9.0 with the join).
@@ -65,13 +66,21 @@ MSIS inputs, with ``seam`` (how the forecast joins the last observed days):
   exp(-max(t - t_obs - 1 d, 0) / ``DAILY_PERSISTENCE_DAYS``) (F_last = the last observed
   daily flux, flare rule applied). Why: the join's A_obs is a TRAILING mean, the estimate of
   the centred mean 40 days before t_obs, so the ``level`` seam lags by 40 days in a rising or
-  falling phase, while the days that are known are exactly known. Scored on the nominal
-  drivers against the observed record (``python bench/forecast_seam.py --method msfc``,
-  2026-12-21, start dates every 14 days 1999-06..2025-02, 667 dates): RMSE of f107a at 0-10 /
-  10-30 / 30-60 days of lead 9.24 / 10.98 / 13.07 sfu (``level``) -> 7.68 / 9.89 / 12.96
-  (``observed-window``), unchanged beyond 60 days, bias unchanged (-0.3 .. -1.2 sfu); the
-  daily f107 at 0-10 days 21.3 -> 16.5 sfu (5-day persistence; in a prototype 2 d gave 18.8,
-  10 d 16.4 but worse at 10-30 days, 27 d 17.2). Ap is not changed by the seam.
+  falling phase, while the days that are known are exactly known. The join level A_obs
+  (item 2) is the mean of the last 27 days for the same reason: the 81-day trailing mean is
+  centred 40 days before t_obs, the 27-day mean (one solar rotation, so the rotational
+  modulation still averages out) 13.5 days. Scored on the nominal drivers against the
+  observed record (``python bench/forecast_seam.py --method msfc``, 2026-12-21, start dates
+  every 14 days 1999-06..2025-02, 667 dates, all cycles): RMSE of f107a at 0-10 / 10-30 /
+  30-60 / 60-120 / 120-365 days of lead 9.24 / 10.98 / 13.07 / 15.09 / 18.35 sfu (``level``)
+  -> 7.61 / 9.68 / 12.68 / 14.85 / 18.23 (``observed-window``), bias -0.39 .. -2.54 ->
+  -0.15 .. -2.48 sfu; the daily f107 at 0-10 days 21.3 -> 16.4 sfu. Ap is not changed. The
+  choices were made on a prototype over the same dates: persistence 5 d (2 d: 18.8 sfu at
+  0-10 days, 10 d: 16.4 but worse at 10-30 days, 27 d: 17.2); join window 27 d (41 d about
+  the same, 54 d between 27 and 81; tau 90 or 365 d instead of 180 worse at some leads); on the
+  analog source every 28 days the prototype gave f107a RMSE 9.86 / 13.05 / 15.22 / 16.90 /
+  17.75 sfu at 10-30 / 30-60 / 60-120 / 120-240 / 240-365 days against 11.21 / 13.52 / 15.49 /
+  16.96 / 17.85 with ``level``.
 
 Ap: the issue's 50 % Ap curve (PCHIP of the monthly values), joined from the
 observed 81-day mean daily Ap at t_obs with the same exponential relaxation
@@ -119,6 +128,10 @@ DEFAULT_SEAM = "observed-window"
 #: "observed-window"; module docstring): 5 d, the best of 2 / 5 / 10 / 27 d over 0-30 days of lead.
 DAILY_PERSISTENCE_DAYS = 5.0
 HALF_WINDOW_DAYS = 40  # NRLMSISE-00's f107a: the 81 days D-40 .. D+40
+#: the ``observed-window`` seam joins the level to the mean of the last 27 observed days (one solar
+#: rotation: the shortest window free of the rotational modulation, centred 13.5 days before the last
+#: observation instead of the 81-day mean's 40); ``level`` keeps the 81-day mean (module docstring)
+JOIN_WINDOW_DAYS = 27
 AP_LONG_TERM = 14.0
 AP_LONG_TERM_FROM_MJD = float(datetime64_to_mjd(np.datetime64("2042-01-01")))
 SIGMA_MODES = ("split", "symmetric")
@@ -152,6 +165,17 @@ class ObservedState:
     #: last_day - 80 .. last_day (flare rule applied; NaN where not observed)
     last_day_mjd: float = float("nan")
     recent_f107_sfu: np.ndarray | None = None
+
+    def recent_mean_sfu(self, n_days: int) -> float:
+        """Mean observed daily F10.7 [sfu] of the last ``n_days`` days to the last observed one
+        (the available days; at most ``81 - MIN_F107A_DAYS`` of them missing, as the 81-day mean)."""
+        v = self.recent_f107_sfu[-int(n_days):]
+        ok = np.isfinite(v)
+        if ok.sum() < int(n_days) - (81 - MIN_F107A_DAYS):
+            raise SpaceWeatherCoverageError(
+                f"forecast space weather: only {int(ok.sum())} of the last {int(n_days)} days before "
+                f"{mjd_to_iso(self.t_obs_mjd)} are observed")
+        return float(np.mean(v[ok]))
 
 
 def observed_state(history, start_mjd: float, max_gap_days: float = 5.0, window_days: int = 81,
@@ -332,7 +356,9 @@ class ForecastSpaceWeather:
         decay = np.exp(-dt / self.relax_days)
         s_obs = float(PchipInterpolator(mid, iss.f107_p50)(st.t_obs_mjd))
         ap_obs = float(PchipInterpolator(mid, iss.ap_p50)(st.t_obs_mjd))
-        self.join_offset_sfu = st.f107_81d_sfu - s_obs
+        a_obs = st.f107_81d_sfu if self.seam == "level" else st.recent_mean_sfu(JOIN_WINDOW_DAYS)
+        self.join_level_sfu = a_obs
+        self.join_offset_sfu = a_obs - s_obs
         mean = s_curve + self.join_offset_sfu * decay
         cond = np.sqrt(np.maximum(1.0 - decay**2, 0.0))
         ap = ap_curve + (st.ap_81d - ap_obs) * decay
