@@ -45,10 +45,12 @@ the start:
   realisation in every run and for every dispersion d), block j of the 27-day blocks after the
   start is a uniformly drawn pool block of the bin of that case's forecast level at the block's
   middle (the bin nearest to it when a bin has fewer than ``MIN_BLOCKS_PER_BIN`` blocks);
-* NRLMSISE-00's inputs at time t (dt = t - start): ``f107a = level(t) * (1 + w (r81 - 1))``
-  with w = min(dt / 81 d, 1) (at the start the forecast level is the observed 81-day mean, a
-  known quantity: its fluctuation enters as the centred window leaves the observed days),
-  ``f107 = level(t - 1 d) * rd(t - 1 d)`` (the previous day's daily flux), and the 7-element ap
+* NRLMSISE-00's inputs at time t (dt = t - start): ``f107a = F(t) * (1 + w (r81 - 1))``
+  with F the smooth forecast's f107a (the level, or with its ``observed-window`` seam the level
+  mixed with the observed days of the centred window) and w = min(dt / 81 d, 1) (at the start the
+  forecast's f107a is known from the observations: its fluctuation enters as the centred window
+  leaves the observed days), ``f107 = F_d(t) * rd(t - 1 d)`` (F_d the smooth forecast's previous
+  day's flux; not fluctuated where that day was observed), and the 7-element ap
   history from the realised 3-hourly ap = Ap_level(t) * rap (daily Ap, the interval, 3/6/9 h
   before, the means of 12-33 h and 36-57 h before: NRLMSISE-00's definition).
 
@@ -268,8 +270,12 @@ class FluctuatingForecast:
         day = np.floor(dt).astype(np.int64)
         p = self.pool
         w = np.minimum(dt / F81_TAPER_DAYS, 1.0)
-        f107a = base._level(t, k) * (1.0 + w * (p.r81[self._src_day(day, c)] - 1.0))
-        f107 = base._level(np.maximum(t - 1.0, t0), k) * p.rd[self._src_day(day - 1, c)]
+        # the base's f107a / previous-day flux (with its seam: the observed part of the centred window,
+        # the observed last day) carry the fluctuations; a previous day that was observed does not
+        f107a = base._f107a(t, k) * (1.0 + w * (p.r81[self._src_day(day, c)] - 1.0))
+        f107_smooth = base._f107_prev_day(t, k)
+        prev_observed = (base.seam != "level") & (t - 1.0 < base.observed.t_obs_mjd)
+        f107 = np.where(prev_observed, f107_smooth, f107_smooth * p.rd[self._src_day(day - 1, c)])
         q = np.floor(dt * 8.0).astype(np.int64)  # start-relative 3-hour interval
         vals = np.empty((20,) + t.shape)
         for o in range(20):
