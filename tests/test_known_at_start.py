@@ -59,9 +59,10 @@ def test_known_at_start_history_is_observed_before_and_forecast_after(real_objec
     np.testing.assert_array_equal(k.f107_obs[:d0], hist.f107_obs[:d0])
     np.testing.assert_array_equal(k.ap_3h[:d0], hist.ap_3h[:d0])
     assert k.ndays == d0 + 43
-    # after: the forecast's nominal level and Ap at each day's midpoint
+    # after: the forecast's nominal level (f107_curve: its f107a mixes in the observed days of the
+    # centred window, which the recomputed 81-day mean counts itself) and Ap at each day's midpoint
     t = np.maximum(hist.mjd0 + np.arange(d0, k.ndays) + 0.5, start)
-    np.testing.assert_allclose(k.f107_obs[d0:], fc.msis_inputs(t).f107a)
+    np.testing.assert_allclose(k.f107_obs[d0:], fc.f107_curve(t))
     assert not np.allclose(k.f107_obs[d0 + 1:], hist.f107_obs[d0 + 1:k.ndays])  # not the observations
     # the 3-hour intervals of the start day that ended by the start stay observed
     ended = (np.arange(8) + 1) / 8.0 <= start - np.floor(start)
