@@ -77,10 +77,10 @@ MSIS inputs, with ``seam`` (how the forecast joins the last observed days):
   -0.15 .. -2.48 sfu; the daily f107 at 0-10 days 21.3 -> 16.4 sfu. Ap is not changed. The
   choices were made on a prototype over the same dates: persistence 5 d (2 d: 18.8 sfu at
   0-10 days, 10 d: 16.4 but worse at 10-30 days, 27 d: 17.2); join window 27 d (41 d about
-  the same, 54 d between 27 and 81; tau 90 or 365 d instead of 180 worse at some leads); on the
-  analog source every 28 days the prototype gave f107a RMSE 9.86 / 13.05 / 15.22 / 16.90 /
-  17.75 sfu at 10-30 / 30-60 / 60-120 / 120-240 / 240-365 days against 11.21 / 13.52 / 15.49 /
-  16.96 / 17.85 with ``level``.
+  the same, 54 d between 27 and 81; tau 90 or 365 d instead of 180 worse at some leads). The
+  analog source (``--method analog --every-days 28``, 334 dates): f107a RMSE 9.41 / 11.21 /
+  13.52 / 15.49 / 17.42 -> 7.70 / 9.85 / 13.05 / 15.22 / 17.34 sfu, daily f107 at 0-10 days
+  21.1 -> 16.3 sfu.
 
 Ap: the issue's 50 % Ap curve (PCHIP of the monthly values), joined from the
 observed 81-day mean daily Ap at t_obs with the same exponential relaxation
