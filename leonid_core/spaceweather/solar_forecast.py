@@ -426,7 +426,7 @@ class ForecastSpaceWeather:
         return (
             f"{head} (50 %, sigma {self.sigma_mode}) from {mjd_to_iso(self.start_mjd)}, "
             f"{self.n_cases} case(s); joined to observations ({self._history_source}) to "
-            f"{mjd_to_iso(self.observed.t_obs_mjd)}; mean cycle of {self.climatology.n_cycles} cycles after "
+            f"{mjd_to_iso(self.observed.t_obs_mjd)} (seam {self.seam}, joined at {self.join_level_sfu:.1f} sfu); mean cycle of {self.climatology.n_cycles} cycles after "
             f"{self.issue.last_month}"
         )
 
