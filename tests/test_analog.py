@@ -19,9 +19,9 @@ from leonid_core.spaceweather import forecast_methods as fm
 from leonid_core.spaceweather import msfc
 from leonid_core.spaceweather import phase_analog as pa
 from leonid_core.timeutil import to_mjd
+from causality_helpers import spoil_history_after, spoil_issues_after
 
 DATA = Path(__file__).parent / "data" / "msfc"
-MJD_UNIX = 40587
 W13 = np.array([1.0] + [2.0] * 11 + [1.0]) / 24.0
 
 
@@ -134,28 +134,6 @@ def real():
     return load_archive(include_cache=False), latest_history()
 
 
-def _spoil_after(hist, t):
-    day_end = (hist.dates + 1).astype("datetime64[D]").astype(np.int64) + MJD_UNIX
-    after = day_end > t
-    f = hist.f107_obs.copy()
-    ap = hist.ap_daily.copy()
-    f[after] = f[after] * 3.0 + 50.0
-    ap[after] = np.nan
-    obs = hist.observed.copy()
-    obs[after] = True
-    return replace(hist, f107_obs=f, ap_daily=ap, observed=obs)
-
-
-def _spoil_issues_after(arch, t):
-    keep = [i for i in arch if i.published_mjd() <= t]
-    later = []
-    for i in arch:
-        if i.published_mjd() > t:
-            p = np.full(i.months.size, 300.0)
-            later.append(replace(i, f107_p50=p, f107_p95=p + 10, f107_p5=p - 8))
-    return msfc.MsfcArchive(issues=tuple(keep + later))
-
-
 def _assert_same(a, b):
     for name in ("f107_p5", "f107_p50", "f107_p95", "ap_p50"):
         np.testing.assert_array_equal(getattr(a.issue, name), getattr(b.issue, name))
@@ -168,11 +146,11 @@ def test_never_sees_observations_or_issues_after_the_date(real, at):
     arch, hist = real
     t = float(to_mjd(at))
     a = al.analog_forecast(arch, hist, t)
-    _assert_same(a, al.analog_forecast(_spoil_issues_after(arch, t), _spoil_after(hist, t), t))
+    _assert_same(a, al.analog_forecast(spoil_issues_after(arch, t), spoil_history_after(hist, t), t))
     assert a.base.published_mjd() <= t and np.isfinite(a.analog_sfu).any()
     k = np.array([-1.0, 0.0, 1.3])
     sa = al.contemporary_analog_forecast(t, k, archive=arch, history=hist)
-    sb = al.contemporary_analog_forecast(t, k, archive=_spoil_issues_after(arch, t), history=_spoil_after(hist, t))
+    sb = al.contemporary_analog_forecast(t, k, archive=spoil_issues_after(arch, t), history=spoil_history_after(hist, t))
     tt = t + np.linspace(0.0, 20 * 365.25, 400)
     for c in range(3):
         cc = np.full(tt.shape, c)
@@ -190,7 +168,7 @@ def test_never_sees_the_future_at_random_dates(real):
     days = np.concatenate([rng.uniform(to_mjd("2000-06-01"), to_mjd("2026-03-01"), 12), pub[[40, 200, 300]]])
     for t in days:
         a = al.analog_forecast(arch, hist, float(t))
-        _assert_same(a, al.analog_forecast(_spoil_issues_after(arch, t), _spoil_after(hist, t), float(t)))
+        _assert_same(a, al.analog_forecast(spoil_issues_after(arch, t), spoil_history_after(hist, t), float(t)))
 
 
 def test_batch_scoring_equals_the_per_date_forecast(real):

@@ -17,6 +17,7 @@ from leonid_core.io.msfc_files import load_archive
 from leonid_core.io.spaceweather_files import latest_history
 from leonid_core.spaceweather.history import SpaceWeatherHistory
 from leonid_core.timeutil import to_mjd
+from causality_helpers import spoil_history_after, spoil_issues_after
 
 DATA = Path(__file__).parent / "data" / "msfc"
 MJD_UNIX = 40587
@@ -149,33 +150,12 @@ def real():
     return load_archive(include_cache=False), latest_history()
 
 
-def _spoil_after(hist, t):
-    day_end = (hist.dates + 1).astype("datetime64[D]").astype(np.int64) + MJD_UNIX
-    after = day_end > t
-    f = hist.f107_obs.copy()
-    ap = hist.ap_daily.copy()
-    f[after] = f[after] * 3.0 + 50.0
-    ap[after] = np.nan
-    obs = hist.observed.copy()
-    obs[after] = True
-    from dataclasses import replace
-
-    return replace(hist, f107_obs=f, ap_daily=ap, observed=obs)
-
-
-def _spoil_issues_after(arch, t):
-    """Later issues replaced by absurd ones (+ an extra issue): an unpublished issue must not matter."""
-    keep = [i for i in arch if i.published_mjd() <= t]
-    later = [make_issue(i.issue_month, np.full(i.months.size, 300.0)) for i in arch if i.published_mjd() > t]
-    return msfc.MsfcArchive(issues=tuple(keep + later))
-
-
 @pytest.mark.parametrize("at", ["2002-09-17", "2014-02-01", "2023-07-20T12:00:00"])
 def test_never_sees_observations_or_issues_after_the_date(real, at):
     arch, hist = real
     t = float(to_mjd(at))
     a = an.anchored_forecast(arch, hist, t)
-    b = an.anchored_forecast(_spoil_issues_after(arch, t), _spoil_after(hist, t), t)
+    b = an.anchored_forecast(spoil_issues_after(arch, t), spoil_history_after(hist, t), t)
     for name in ("f107_p5", "f107_p50", "f107_p95", "ap_p50"):
         np.testing.assert_array_equal(getattr(a.issue, name), getattr(b.issue, name))
     assert (a.fit.gain, a.fit.tau_months, a.departure_sfu) == (b.fit.gain, b.fit.tau_months, b.departure_sfu)
@@ -183,7 +163,7 @@ def test_never_sees_observations_or_issues_after_the_date(real, at):
     # and so is the space-weather source built from it
     k = np.array([-1.0, 0.0, 1.3])
     sa = an.contemporary_anchored_forecast(t, k, archive=arch, history=hist)
-    sb = an.contemporary_anchored_forecast(t, k, archive=_spoil_issues_after(arch, t), history=_spoil_after(hist, t))
+    sb = an.contemporary_anchored_forecast(t, k, archive=spoil_issues_after(arch, t), history=spoil_history_after(hist, t))
     tt = t + np.linspace(0.0, 20 * 365.25, 400)
     for c in range(3):
         cc = np.full(tt.shape, c)
