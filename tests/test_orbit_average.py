@@ -1,7 +1,10 @@
 """The compiled right-hand side: its geometry against numpy/geodesy, its in-kernel
 NRLMSISE-00 call against pymsis.calculate, and the propagator's two density paths."""
 
+from pathlib import Path
+
 import numpy as np
+import pandas as pd
 import pymsis
 import pytest
 
@@ -166,3 +169,77 @@ def test_native_path_can_be_switched_off(monkeypatch, caplog):
     assert "LEONID_NATIVE_MSIS=0" in caplog.text
     off = propagate(el, 58849.0, 0.02, sw, max_days=30)
     np.testing.assert_array_equal(off.final_a_km, ref.final_a_km)
+
+
+def _real_states(e_lo: float, e_hi: float):
+    """Every element set of the embedded real histories (tests/data/tle) with e_lo <= e < e_hi at
+    150-700 km mean SMA altitude -> (t_mjd, y (6, m)) in the propagator's state layout."""
+    from leonid_core.backtest.setup import mean_elements_from_row
+    from leonid_core.elements.history import parse_history_file
+
+    root = Path(__file__).parent / "data" / "tle"
+    idx = pd.read_csv(root / "index.csv")
+    t, y = [], []
+    for _, row in idx.iterrows():
+        path = next((root / "histories").glob(f"{int(row['norad_id'])}.*"))
+        df, _ = parse_history_file(path, row["format"], expected_norad_id=int(row["norad_id"]))
+        df = df[df["sma_alt_km"].between(150.0, 700.0) & (df["eccentricity"] >= e_lo) & (df["eccentricity"] < e_hi)]
+        for _, r in df.iterrows():
+            el = mean_elements_from_row(r)
+            t.append(float(r["epoch_mjd"]))
+            y.append((el.a_km, el.e * np.cos(el.argp_rad), el.e * np.sin(el.argp_rad), el.inc_rad, el.raan_rad, 0.0))
+    return np.array(t), np.ascontiguousarray(np.array(y).T)
+
+
+@pytest.mark.parametrize("e_lo, e_hi, nodes, med_max, worst_max", [
+    (0.0, 0.001, 10, 4e-4, 2e-3),  # the reduced rule (QuadratureConfig.near_circular_*)
+    (0.001, 0.003, 12, 1.5e-4, 1e-3),  # the 12-node rule above it
+])
+def test_default_periodic_rules_match_the_dense_rule_on_real_states(e_lo, e_hi, nodes, med_max, worst_max):
+    """The default rule's orbit-averaged da/dt and de/dt against 48 periodic nodes (which agree with
+    Gauss-Legendre 48 to ~1e-6 here) on real element sets with their observed space weather
+    (NRLMSISE-00's diurnal bulge, latitude and season through the compiled right-hand side).
+    bench/quadrature_convergence.py on 26,240 states of 30 objects, e < 0.001, 10 nodes: median
+    1.9e-4, max 2.4e-3 of da/dt; 0.001-0.003, 12 nodes: 5.6e-5, 1.0e-3; here (125 and 229 states,
+    2026-12-21) 1.6e-4 / 7.4e-4 and 4.3e-5 / 4.4e-4. Fewer nodes are worse (the check can fail):
+    6 nodes are 25-120x off in the median."""
+    from leonid_core.dynamics.orbit_average import default_quadrature
+    from leonid_core.dynamics.propagator import _Rhs
+    from leonid_core.io.spaceweather_files import latest_history
+    from leonid_core.spaceweather.history import historical_space_weather
+
+    sw = historical_space_weather(latest_history())
+    t, y = _real_states(e_lo, e_hi)
+    assert t.size >= 50
+    e = np.hypot(y[1], y[2])
+    assert {default_quadrature(float(x)) for x in e} == {(nodes, True)}
+    cb = np.full(t.size, 0.01)
+
+    def rates(n):
+        dy, _ = _Rhs(sw, n, density_kg_m3, OMEGA_EARTH_RAD_S, periodic_nodes=True)(t, y, cb, None)
+        return dy[0], (y[1] * dy[1] + y[2] * dy[2]) / e
+
+    ref_a, ref_e = rates(48)
+    scale = np.abs(ref_a) / y[0]  # de/dt passes through zero: measured against |da/dt| / a
+    errs = {}
+    for n in (nodes, 6):
+        da, de = rates(n)
+        errs[n] = (np.abs(da - ref_a) / np.abs(ref_a), np.abs(de - ref_e) / scale)
+    for err in errs[nodes]:
+        assert np.median(err) < med_max and err.max() < worst_max
+    assert np.median(errs[6][0]) > 10 * np.median(errs[nodes][0])
+
+
+def test_quadrature_config_rules_and_checks():
+    from leonid_core.dynamics.orbit_average import QuadratureConfig, default_quadrature
+
+    assert default_quadrature(0.0) == (10, True) and default_quadrature(0.00099) == (10, True)
+    assert default_quadrature(0.001) == (12, True) and default_quadrature(0.0029) == (12, True)
+    assert default_quadrature(0.003) == (16, False) and default_quadrature(0.05) == (32, False)
+    assert default_quadrature(0.1) == (48, False)
+    one_rule = QuadratureConfig(near_circular_nodes=12)  # the rule before the reduced one
+    assert default_quadrature(0.0005, one_rule) == (12, True)
+    with pytest.raises(ValueError, match="near_circular_max_e"):
+        QuadratureConfig(near_circular_max_e=0.01)
+    with pytest.raises(ValueError, match="periodic_nodes"):
+        QuadratureConfig(periodic_nodes=1)

@@ -25,6 +25,7 @@ them (numba, cached on disk next to this file).
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import llvmlite.binding as _llvm
 import numba
@@ -70,6 +71,49 @@ def periodic_eccentric_anomaly(n: int):
 #: largest eccentricity (over the cases) for the default periodic 12-node rule
 PERIODIC_MAX_E = 0.003
 PERIODIC_NODES = 12
+#: largest eccentricity (over the cases) for the reduced periodic rule of ``NEAR_CIRCULAR_NODES``
+#: (bench/quadrature_convergence.py: da/dt within 1e-3 of the dense rule at p99 for e < 0.001)
+NEAR_CIRCULAR_MAX_E = 0.001
+NEAR_CIRCULAR_NODES = 10
+
+
+@dataclass(frozen=True)
+class QuadratureConfig:
+    """The orbit-average rule :func:`~leonid_core.dynamics.propagator.propagate` picks from the largest initial eccentricity of the
+    cases when ``n_quadrature`` is None (:func:`default_quadrature`).
+
+    ``near_circular_nodes`` equally spaced nodes for e < ``near_circular_max_e``, ``periodic_nodes``
+    for e < ``periodic_max_e``, Gauss-Legendre above (16 for e < 0.02, 32 up to 0.06, else 48: its
+    nodes cluster at perigee, where an eccentric orbit's density peaks). Measured on 26,240 real
+    states of 30 objects with their observed space weather against 48 periodic nodes
+    (bench/quadrature_convergence.py; |Δ da/dt| / |da/dt| median / p99 / max): e < 0.001, 12 nodes
+    3.4e-5 / 2.5e-4 / 8.2e-4, 10 nodes 1.9e-4 / 1.0e-3 / 2.4e-3, 8 nodes 9.7e-4 / 4.0e-3 / 9.3e-3;
+    0.001 <= e < 0.003, 12 nodes 5.6e-5 / 4.9e-4 / 1.0e-3, 10 nodes 2.6e-4 / 1.5e-3 / 2.9e-3.
+    Set ``near_circular_nodes = periodic_nodes`` for one periodic rule below ``periodic_max_e``."""
+
+    near_circular_max_e: float = NEAR_CIRCULAR_MAX_E
+    near_circular_nodes: int = NEAR_CIRCULAR_NODES
+    periodic_max_e: float = PERIODIC_MAX_E
+    periodic_nodes: int = PERIODIC_NODES
+
+    def __post_init__(self):
+        if not 0.0 <= self.near_circular_max_e <= self.periodic_max_e:
+            raise ValueError(f"need 0 <= near_circular_max_e <= periodic_max_e, got {self.near_circular_max_e!r}, "
+                             f"{self.periodic_max_e!r}")
+        for name in ("near_circular_nodes", "periodic_nodes"):
+            v = getattr(self, name)
+            if int(v) != v or v < 2:
+                raise ValueError(f"{name} must be an integer >= 2, got {v!r}")
+
+
+def default_quadrature(e_max: float, config: QuadratureConfig = QuadratureConfig()) -> tuple[int, bool]:
+    """The orbit-average rule :func:`~leonid_core.dynamics.propagator.propagate` uses when ``n_quadrature`` is None, from the largest
+    eccentricity of the cases -> (nodes, periodic) (rules: :class:`QuadratureConfig`)."""
+    if e_max < config.near_circular_max_e:
+        return int(config.near_circular_nodes), True
+    if e_max < config.periodic_max_e:
+        return int(config.periodic_nodes), True
+    return (16 if e_max < 0.02 else (32 if e_max < 0.06 else 48)), False
 
 
 def osculating_radius_offset_km(a_km, e, r_km, cos_i, sin_i, cos_u, sin_u):

@@ -61,8 +61,8 @@ from leonid_core.dynamics.atmosphere import density_kg_m3, ensure_native_switche
 from leonid_core.constants import DEORBIT_ALTITUDE_KM, OMEGA_EARTH_RAD_S, R_EARTH_KM, SECONDS_PER_DAY
 from leonid_core.dynamics.orbit_average import (
     averaged_rates,
-    PERIODIC_MAX_E,
-    PERIODIC_NODES,
+    QuadratureConfig,
+    default_quadrature,
     gauss_legendre_eccentric_anomaly,
     kutta3_rest_nrlmsise00,
     periodic_eccentric_anomaly,
@@ -334,6 +334,7 @@ def propagate(
     propulsion=None,
     density_factor=None,
     scheme: str = "kutta3-reuse",
+    quadrature: QuadratureConfig = QuadratureConfig(),
 ) -> PropagationResult:
     """Propagate N cases of mean elements until the mean SMA altitude crosses ``threshold_km``.
 
@@ -357,10 +358,12 @@ def propagate(
         Maximum propagation duration [days]; cases still above the threshold end with
         status ``max_duration``.
     n_quadrature : int, optional
-        Gauss-Legendre points per orbit; default: 12 equally spaced (periodic trapezoid)
-        points when every case has e < 0.003 (as accurate for near-circular orbits,
+        Gauss-Legendre points per orbit; default: the rule of ``quadrature`` from the cases'
+        largest initial e (:class:`~leonid_core.dynamics.orbit_average.QuadratureConfig`: 10
+        equally spaced (periodic trapezoid) points for e < 0.001, 12 for e < 0.003 (as accurate
+        for near-circular orbits,
         :func:`~leonid_core.dynamics.orbit_average.periodic_eccentric_anomaly`), else
-        Gauss-Legendre 16 for e < 0.02, 32 up to 0.06, else 48.
+        Gauss-Legendre 16 for e < 0.02, 32 up to 0.06, else 48).
     max_dh_km : float
         Largest mean SMA decrease allowed per step (step-size control).
     max_angle_rad : float
@@ -399,6 +402,9 @@ def propagate(
         with the attribute ``uses_altitude = True`` is called ``(t_mjd, MsisInputs, alt_km)``
         with the state's mean SMA altitude ``a - R_E`` [km] (e.g.
         :class:`leonid_core.drag.response_correction.ResponseDensityCorrection`).
+    quadrature : QuadratureConfig
+        The default orbit-average rule's eccentricity bounds and node counts (used when
+        ``n_quadrature`` is None).
     scheme : str
         ``kutta3-reuse`` (default): Kutta's third-order rule with the end stage of a step
         reused as the next step's first stage (2 density evaluations per step, formally second
@@ -430,9 +436,7 @@ def propagate(
         raise ValueError("C_B * scale must be finite and >= 0")
     periodic = False
     if n_quadrature is None:
-        emax = float(np.max(e0))
-        periodic = emax < PERIODIC_MAX_E
-        n_quadrature = PERIODIC_NODES if periodic else (16 if emax < 0.02 else (32 if emax < 0.06 else 48))
+        n_quadrature, periodic = default_quadrature(float(np.max(e0)), quadrature)
 
     control = None if propulsion is None else propulsion.controller(n_cases)
     rhs = _Rhs(space_weather, n_quadrature, density_model, omega_atm_rad_s, short_period_radius, density_factor,
