@@ -97,7 +97,7 @@ def measure(code_root: Path, hist: Path, cases: int, work: Path, label: str) -> 
 
 
 def profile(hist: Path, cases: int, work: Path, top: int) -> None:
-    from flows.backtest import backtest
+    from flows.backtest_impl import backtest
     from flows.runtime import DirectExecutor
 
     prof = cProfile.Profile()

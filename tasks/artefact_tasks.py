@@ -14,6 +14,11 @@ returns the files of its own artefact. :func:`stage_task` turns it into
   -- the same logic without Prefect (``--no-prefect``);
 * ``step.compute`` -- the undecorated function; ``step.key(params, upstream)`` -- its key.
 
+Importing this module does not import Prefect: a step's Prefect tasks are built on first use
+(``step.task``, ``step.batch``), and outside a Prefect run -- Prefect not imported in the process --
+the helpers below run without it, so ``--no-prefect`` runs and their worker processes do not pay
+its import (~1.1 CPU s per process, bench/README.md, cost per object).
+
 Failures: exceptions of the types in ``exclude_on`` (deterministic domain errors of one
 item, e.g. too few TLEs) become ``excluded`` results with the reason and are never
 retried; transient I/O errors (:func:`is_transient_error`) are retried by Prefect
@@ -27,16 +32,16 @@ from __future__ import annotations
 import errno
 import functools
 import logging
+import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any
-
-from prefect import task
-from prefect.cache_policies import NO_CACHE
-from prefect.futures import PrefectFuture, as_completed
+from typing import TYPE_CHECKING, Any
 
 from leonid_core.store.artefact_store import ArtefactStore
 from leonid_core.store.keys import make_key
 from leonid_core.store.steps import RunCounter, StepResult, cached_step
+
+if TYPE_CHECKING:
+    from prefect.futures import PrefectFuture
 
 __all__ = [
     "Progress",
@@ -104,8 +109,20 @@ def retry_on_transient(task_obj, task_run, state) -> bool:
     return isinstance(exc, BaseException) and is_transient_error(exc)
 
 
+def in_prefect_run() -> bool:
+    """True inside a Prefect flow or task run. A process that has not imported Prefect is in no run
+    (checked first, so asking does not import it)."""
+    if "prefect.context" not in sys.modules:
+        return False
+    from prefect.context import FlowRunContext, TaskRunContext
+
+    return FlowRunContext.get() is not None or TaskRunContext.get() is not None
+
+
 def run_logger() -> logging.Logger | logging.LoggerAdapter:
     """``get_run_logger()`` inside a flow/task run, else the ``leonid`` logger (``--no-prefect``)."""
+    if not in_prefect_run():
+        return logging.getLogger("leonid")
     try:
         from prefect import get_run_logger
         from prefect.exceptions import MissingContextError
@@ -144,23 +161,32 @@ class StageStep:
         self.code_version = code_version
         self.exclude_on = tuple(exclude_on)
         functools.update_wrapper(self, compute)
-        name = task_name or f"{stage}-{compute.__name__}"
-        common = dict(
-            retries=retries,
-            retry_delay_seconds=list(retry_delay_seconds)
-            if isinstance(retry_delay_seconds, (list, tuple)) else retry_delay_seconds,
-            retry_condition_fn=retry_on_transient,
-            tags=[f"stage:{stage}", *tags],
-            # the artefact store is the cache and the result store: Prefect keeps nothing
-            persist_result=False,
-            cache_policy=NO_CACHE,
-            **task_kwargs,
-        )
         self._task_options = dict(retries=retries, retry_delay_seconds=retry_delay_seconds,
                                   task_name=task_name, tags=tuple(tags), **task_kwargs)
-        self.task = task(self._prefect_one, name=name, task_run_name=self._run_name, **common)
-        self.batch = task(self._prefect_batch, name=f"{name}-batch",
-                          task_run_name=self._batch_run_name, **common)
+
+    def _prefect_task(self, body, suffix: str, run_name):
+        """One Prefect task around ``body`` (imports Prefect: built on first use, see module doc)."""
+        from prefect import task
+        from prefect.cache_policies import NO_CACHE
+
+        o = dict(self._task_options)
+        name = o.pop("task_name") or f"{self.stage}-{self.compute.__name__}"
+        retries, delay, tags = o.pop("retries"), o.pop("retry_delay_seconds"), o.pop("tags")
+        return task(body, name=name + suffix, task_run_name=run_name, retries=retries,
+                    retry_delay_seconds=list(delay) if isinstance(delay, (list, tuple)) else delay,
+                    retry_condition_fn=retry_on_transient, tags=[f"stage:{self.stage}", *tags],
+                    # the artefact store is the cache and the result store: Prefect keeps nothing
+                    persist_result=False, cache_policy=NO_CACHE, **o)
+
+    @functools.cached_property
+    def task(self):
+        """The Prefect task for one artefact (``step.task.submit(store, params, upstream, item)``)."""
+        return self._prefect_task(self._prefect_one, "", self._run_name)
+
+    @functools.cached_property
+    def batch(self):
+        """The Prefect task for a batch of artefacts (``step.batch.submit(store, items, label)``)."""
+        return self._prefect_task(self._prefect_batch, "-batch", self._batch_run_name)
 
     # Prefect task-run names, visible in the UI: "<stage> <label>" where the executor's
     # label lists the objects ("historical d=0.25 batch 2/5: 4814, 42775")
@@ -238,6 +264,8 @@ class StageStep:
 
     def __call__(self, *args, **kwargs) -> StepResult:
         """Inside a flow: run the Prefect task synchronously; outside: :meth:`run`."""
+        if "prefect.context" not in sys.modules:  # no Prefect in this process: in no flow run
+            return self.run(*args, **kwargs)
         from prefect.context import FlowRunContext
 
         if FlowRunContext.get() is None:
@@ -345,9 +373,7 @@ class Progress:
         self.done = 0
         self._last_pct = -1.0
         self.artifact_id = None
-        from prefect.context import FlowRunContext, TaskRunContext
-
-        if FlowRunContext.get() is None and TaskRunContext.get() is None:
+        if not in_prefect_run():
             return
         from prefect.artifacts import create_progress_artifact
 
@@ -409,6 +435,8 @@ def gather_steps(
     out: list[Any] = [None] * len(futures)
     failures: list[tuple[str, BaseException]] = []
     log = run_logger()
+    from prefect.futures import as_completed
+
     with stage_progress(stage, sum(sizes)) as bar:
         for fut in as_completed(futures):
             i = index[id(fut)]
@@ -439,9 +467,7 @@ def gather_steps(
 def publish_table(rows: list[dict[str, Any]] | dict[str, list[Any]], key: str,
                   description: str | None = None):
     """A Prefect table artifact (``key``: lowercase letters, digits, dashes); no-op outside a run."""
-    from prefect.context import FlowRunContext, TaskRunContext
-
-    if FlowRunContext.get() is None and TaskRunContext.get() is None:
+    if not in_prefect_run():
         return None
     from prefect.artifacts import create_table_artifact
 
@@ -450,9 +476,7 @@ def publish_table(rows: list[dict[str, Any]] | dict[str, list[Any]], key: str,
 
 def publish_markdown(markdown: str, key: str, description: str | None = None):
     """A Prefect markdown artifact; no-op outside a run."""
-    from prefect.context import FlowRunContext, TaskRunContext
-
-    if FlowRunContext.get() is None and TaskRunContext.get() is None:
+    if not in_prefect_run():
         return None
     from prefect.artifacts import create_markdown_artifact
 

@@ -121,3 +121,24 @@ def test_readme_layout_table_matches_the_tree():
                     or n == "prefect"):
                 unknown.append(f"{path}{n}")
     assert unnamed == [] and unknown == []
+
+
+def test_the_no_prefect_path_does_not_import_prefect():
+    """``leonid backtest --no-prefect`` and its worker processes import the implementation
+    (flows.backtest_impl) and the stage steps (tasks.*) only: Prefect is not imported (its import
+    is ~1.1 CPU s of every cold process); the flow module and a step's Prefect task still import it."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "import flows.backtest_impl, flows.stages, tasks.backtest_tasks as bt, tasks.artefact_tasks as at\n"
+            "from flows.runtime import DirectExecutor\n"
+            "assert at.run_logger().name == 'leonid' and at.publish_markdown('x', key='k') is None\n"
+            "assert not [m for m in sys.modules if m.split('.')[0] in ('prefect', 'prefect_dask')], 'prefect'\n"
+            "assert bt.propagate_object.task.name == 'propagate-propagate_object'\n"
+            "assert bt.propagate_object.batch.name == 'propagate-propagate_object-batch'\n"
+            "assert 'prefect' in sys.modules\n"
+            "import flows.backtest\n"
+            "assert type(flows.backtest.backtest_flow).__name__ == 'Flow'\n")
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]

@@ -123,9 +123,14 @@ def run(args) -> int:
 
     progress_enabled(not args.quiet and not args.json)
     announce(f"outputs in {args.out}")
-    from flows.backtest import backtest, backtest_flow
+    if args.no_prefect:  # the implementation alone: Prefect is not imported
+        from flows.backtest_impl import backtest
 
-    summary = run_flow(backtest_flow, flow_parameters(args), impl=backtest, no_prefect=args.no_prefect,
+        flow = None
+    else:
+        from flows.backtest import backtest, backtest_flow as flow
+
+    summary = run_flow(flow, flow_parameters(args), impl=backtest, no_prefect=args.no_prefect,
                        runner=args.runner, dask_address=args.dask_address, n_workers=args.workers)
     if args.json:
         print(json.dumps(summary, indent=2, default=str))
