@@ -19,20 +19,11 @@ from leonid_core.spaceweather.history import (
     history_fingerprint,
 )
 
-MJD0 = 58000
-D0 = np.datetime64("2017-09-04")
+from synthetic_space_weather import MJD0, synthetic_history
 
 
 def _history(ndays=300, seed=0, missing=(), source="synthetic") -> SpaceWeatherHistory:
-    rng = np.random.default_rng(seed)
-    f = 70.0 + rng.integers(0, 200, ndays).astype(float)
-    ap3 = rng.integers(0, 300, (ndays, 8)).astype(float)
-    valid = np.ones(ndays, bool)
-    valid[list(missing)] = False
-    return SpaceWeatherHistory(
-        mjd0=MJD0, dates=D0 + np.arange(ndays), f107_obs=f, f107_adj=f, f107_obs_ctr81=f, f107_obs_lst81=f,
-        ap_daily=np.round(ap3.mean(axis=1)), ap_3h=ap3, observed=np.ones(ndays, bool), source=source,
-        valid=valid, gaps={str(D0 + i): f"synthetic damage on day {i}" for i in missing})
+    return synthetic_history(ndays, missing, seed, source)
 
 
 def test_shared_source_gives_the_numbers_of_a_fresh_one():

@@ -23,24 +23,11 @@ from leonid_core.spaceweather.history import (
     MIN_F107A_DAYS,
     HistoricalSpaceWeather,
     SpaceWeatherGapError,
-    SpaceWeatherHistory,
 )
 from leonid_core.spaceweather.source import SpaceWeatherCoverageError
 
-MJD0 = 58000  # 2017-09-04
-D0 = np.datetime64("2017-09-04")
-
-
-def history(ndays=200, missing=(), seed=0) -> SpaceWeatherHistory:
-    rng = np.random.default_rng(seed)
-    f = 70.0 + rng.integers(0, 200, ndays).astype(float)
-    ap3 = rng.integers(0, 300, (ndays, 8)).astype(float)
-    valid = np.ones(ndays, bool)
-    valid[list(missing)] = False
-    return SpaceWeatherHistory(
-        mjd0=MJD0, dates=D0 + np.arange(ndays), f107_obs=f, f107_adj=f, f107_obs_ctr81=f, f107_obs_lst81=f,
-        ap_daily=np.round(ap3.mean(axis=1)), ap_3h=ap3, observed=np.ones(ndays, bool), source="synthetic",
-        valid=valid, gaps={str(D0 + i): f"synthetic damage on day {i}" for i in missing})
+from synthetic_space_weather import D0, MJD0
+from synthetic_space_weather import synthetic_history as history
 
 
 def test_invalid_days_hold_nan_and_a_reason():
