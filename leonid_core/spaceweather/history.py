@@ -338,7 +338,7 @@ class HistoricalSpaceWeather:
         self.history = h
         self.observed_only = bool(observed_only)
         self.flare_burst_sfu = flare_burst_sfu
-        valid = np.asarray(h.valid, dtype=bool)
+        valid = np.array(h.valid, dtype=bool)  # its own copy: made read-only below
         self._valid = valid
         self._has_gaps = not bool(valid.all())
 
@@ -407,6 +407,11 @@ class HistoricalSpaceWeather:
             float(h.mjd0 + _HALF_WINDOW_DAYS),
             float(h.mjd0 + n - _HALF_WINDOW_DAYS),
         )
+        # read-only after construction (queries return new arrays), so one instance can be
+        # shared by the tasks and threads of a process (historical_space_weather)
+        for a in (self._f107a, self._f107a_count, self._f107_prev, self._usable, self._usable_cs,
+                  self._ap_table, self._valid):
+            a.setflags(write=False)
 
     @property
     def description(self) -> str:
@@ -528,8 +533,8 @@ def historical_space_weather(history: SpaceWeatherHistory, *, observed_only: boo
                              flare_burst_sfu: float | None = FLARE_BURST_SFU) -> HistoricalSpaceWeather:
     """:class:`HistoricalSpaceWeather` of ``history``, built once per content and settings
     and shared: the tables (81-day F10.7 means, the 7-element ap history of every 3-hour
-    interval) took ~35-45 ms per construction, once per task before. The instance is read-only
-    after construction (``msis_inputs`` returns new arrays; its tables are made
+    interval) took ~35-45 ms per construction, once per task before. Every instance is
+    read-only after construction (``msis_inputs`` returns new arrays; its tables are
     non-writeable), so sharing it between tasks and threads gives the same numbers as a
     fresh one (tested)."""
     if not isinstance(history, SpaceWeatherHistory):
@@ -542,8 +547,6 @@ def historical_space_weather(history: SpaceWeatherHistory, *, observed_only: boo
             _shared.move_to_end(key)
             return sw
     sw = HistoricalSpaceWeather(history, observed_only=observed_only, flare_burst_sfu=flare_burst_sfu)
-    for a in (sw._f107a, sw._f107a_count, sw._f107_prev, sw._usable, sw._usable_cs, sw._ap_table, sw._valid):
-        a.setflags(write=False)
     with _shared_lock:
         sw = _shared.setdefault(key, sw)
         _shared.move_to_end(key)
